@@ -1,0 +1,235 @@
+"""The `scooplab` command line: run, list, validate, report, replay.
+
+User errors (a bad protocol, an unreadable log, a wrong run directory) print one line and exit with code 2;
+a failed replay check exits 1.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from importlib import resources
+from pathlib import Path
+
+import click
+
+from scooplab.protocol import ProtocolError
+from scooplab.protocol import load as load_protocol
+
+DEFAULT_PROTOCOL = "tactile/quick.toml"
+
+
+def embedded_protocol(name: str = DEFAULT_PROTOCOL) -> Path:
+    """Path of a protocol shipped inside the package (scooplab/protocols/...)."""
+    return Path(str(resources.files("scooplab") / "protocols" / name))
+
+
+def _fail(message: str, code: int = 2):
+    click.echo(f"error: {message}", err=True)
+    sys.exit(code)
+
+
+def _load(path: Path | None):
+    try:
+        return load_protocol(path or embedded_protocol())
+    except ProtocolError as e:
+        _fail(str(e))
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 110})
+@click.version_option(package_name="scooplab")
+def main():
+    """Run, log, replay and report dynamic-grasping experiments.
+
+    \b
+    Example:
+      scooplab run                              # the embedded quick paper B protocol, then its Table I
+      scooplab run protocols/tactile/table1.toml -j 2
+      scooplab report runs/tactile-table1/<timestamp> --format md
+    """
+
+
+@main.command()
+@click.argument("protocol", type=click.Path(path_type=Path), required=False)
+@click.option("-o", "--out", "run_dir", type=click.Path(path_type=Path),
+              help="Run directory (default: runs/<protocol-name>/<timestamp>). An existing one is resumed.")
+@click.option("-j", "--workers", type=click.IntRange(1, 512), default=None,
+              help="Worker processes (default: one per core; 1 runs in this process).")
+@click.option("--reps", type=click.IntRange(1, 100_000), default=None,
+              help="Override the repetitions of every condition (for quick looks).")
+@click.option("--rerun", type=click.Choice(["all", "failures", "none"]), default="all", show_default=True,
+              help="Which trials also get a Rerun recording (.rrd).")
+@click.option("--report/--no-report", default=True, show_default=True,
+              help="Print the report when the run is complete.")
+def run(protocol, run_dir, workers, reps, rerun, report):
+    """Run every trial of PROTOCOL (default: the embedded quick paper B protocol).
+
+    Each finished trial is RUN_DIR/trials/<trial-id>.mcap (+ .rrd). Running the same command on the same
+    RUN_DIR resumes: finished trials are kept, missing or partial ones run.
+
+    \b
+    Example:
+      scooplab run protocols/tactile/table1.toml -o runs/t1 -j 2 --rerun failures
+    """
+    from scooplab.runner import pool
+    from scooplab.runner.run_dir import RunDirError, default_run_dir
+
+    proto = _load(protocol)
+    run_dir = run_dir or default_run_dir(proto)
+    click.echo(f"run directory: {run_dir}")
+    progress = _Progress()
+    try:
+        result = pool.run(proto, run_dir, workers=workers, reps=reps, rerun=rerun,
+                          on_start=progress.start, on_progress=progress.update)
+    except RunDirError as e:
+        _fail(str(e))
+    except OSError as e:
+        _fail(f"{run_dir}: {e.strerror or e}")
+    finally:
+        progress.stop()
+    for note in result.notes:
+        click.echo(f"note: {note}")
+    counts = ", ".join(f"{v} {k}" for k, v in sorted(result.counts.items())) or "nothing new"
+    click.echo(f"{result.already_done + sum(result.counts.values())} of {result.total} trials finished "
+               f"({counts} this time) in {run_dir}")
+    if result.interrupted:
+        click.echo("interrupted: run the same command again to resume", err=True)
+        sys.exit(130)
+    if report:
+        from scooplab import report as rep
+
+        click.echo(rep.build(run_dir, "table", run_dir / "report"))
+        click.echo(f"report files: {run_dir / 'report'}")
+
+
+class _Progress:
+    """A rich progress bar: done/total, ETA and the running success rate."""
+
+    def __init__(self):
+        self._bar = None
+
+    def start(self, result, n_todo: int):
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        if result.already_done:
+            click.echo(f"resuming: {result.already_done} of {result.total} trials already finished")
+        self._bar = Progress(TextColumn("trials"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                             TextColumn("eta"), TimeRemainingColumn(), TextColumn("{task.fields[rate]}"),
+                             transient=False)
+        self._bar.start()
+        self._task = self._bar.add_task("run", total=n_todo, rate="")
+        self._t0 = time.perf_counter()
+
+    def update(self, summary, result):
+        c = result.counts
+        decided = c.get("success", 0) + c.get("failure", 0)
+        rate = f"success {100 * c.get('success', 0) / decided:.1f} %" if decided else ""
+        if c.get("error"):
+            rate += f", {c['error']} error"
+        self._bar.update(self._task, advance=1, rate=rate)
+
+    def stop(self):
+        if self._bar is not None:
+            self._bar.stop()
+
+
+@main.command("list")
+@click.argument("protocol", type=click.Path(path_type=Path), required=False)
+@click.option("--reps", type=click.IntRange(1, 100_000), default=None, help="As for run.")
+def list_(protocol, reps):
+    """List PROTOCOL's conditions and its trial count.
+
+    \b
+    Example:
+      scooplab list protocols/tactile/table1.toml
+    """
+    proto = _load(protocol)
+    specs = proto.trials(reps)
+    click.echo(f"{proto.name} (paper {proto.paper or '-'}, scene {proto.scene}, seed {proto.seed}): "
+               f"{len(specs)} trials")
+    for c in proto.conditions:
+        n = reps or c.repetitions
+        factors = []
+        for k, v in c.values.items():
+            factors.append(f"{k} x{len(v)}" if isinstance(v, list) else f"{k}={v}")
+            n *= len(v) if isinstance(v, list) else 1
+        click.echo(f"  [{c.index + 1}] {c.controller}: {', '.join(factors)}, "
+                   f"{reps or c.repetitions} reps -> {n} trials")
+
+
+@main.command()
+@click.argument("protocol", type=click.Path(path_type=Path))
+def validate(protocol):
+    """Check PROTOCOL without running it (exit 2 and one line naming the problem if it is bad).
+
+    \b
+    Example:
+      scooplab validate protocols/tactile/fig3.toml
+    """
+    proto = _load(protocol)
+    click.echo(f"{protocol}: valid, {len(proto.trials())} trials")
+
+
+@main.command()
+@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.option("--format", "fmt", type=click.Choice(["table", "md", "csv", "latex"]), default="table",
+              show_default=True)
+@click.option("-o", "--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Also write the tables, findings and figures here (default: RUN_DIR/report).")
+def report(run_dir, fmt, out_dir):
+    """Regenerate the paper's tables, figures and findings from RUN_DIR's logs alone.
+
+    \b
+    Example:
+      scooplab report runs/tactile-table1/20261213-101500 --format latex -o paper/
+    """
+    from scooplab import report as rep
+
+    try:
+        click.echo(rep.build(run_dir, fmt, out_dir or run_dir / "report"))
+    except FileNotFoundError as e:
+        _fail(str(e))
+
+
+@main.command()
+@click.argument("trial", type=click.Path(path_type=Path))
+@click.option("--resim", is_flag=True, help="Also re-simulate the trial and compare every channel bit for bit.")
+@click.option("--rerun", "rrd", type=click.Path(path_type=Path), default=None,
+              help="Write the trial's Rerun recording (built from the MCAP file) here.")
+def replay(trial, resim, rrd):
+    """Re-check one logged TRIAL: re-judge, controller replay, and optionally re-simulation.
+
+    \b
+    Example:
+      scooplab replay runs/t1/trials/reactive__ball_speed_m_s=0.8955__offset_mm=46__r000.mcap --resim
+    """
+    from scooplab.log.mcap_io import LogError, read_trial
+    from scooplab.replay import replay as run_checks
+
+    try:
+        verdicts = run_checks(trial, resim=resim)
+        if rrd is not None:
+            from scooplab.log.rerun_io import write_rrd
+
+            write_rrd(rrd, read_trial(trial))
+    except LogError as e:
+        _fail(str(e))
+    except ProtocolError as e:
+        _fail(f"the attached protocol: {e}")
+    for v in verdicts:
+        click.echo(f"{'PASS' if v.ok else 'FAIL'}  {v.check:10s} {v.detail}")
+    if rrd is not None:
+        click.echo(f"wrote {rrd}")
+    if not all(v.ok for v in verdicts):
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

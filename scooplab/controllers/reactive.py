@@ -1,0 +1,59 @@
+"""Paper B's reactive strategy, its three heuristics on the tactile pads:
+
+1. the grasp is triggered when the ball first touches any pad;
+2. on that contact the gripper moves laterally to centre the ball (carriage up to 0.85 m/s);
+3. the finger touched first closes `finger_delay_s` after the other one.
+
+The ball's lateral position is estimated from the touched pad alone (the only contact information a pad
+gives): its centre lies one ball radius along the pad's sensing normal, from the joint encoders' forward
+kinematics (`scooplab.robots.tactile_gripper.pad_frames`).
+
+Observation used: t (s), pad_force[0..5] (N), q[0..5] (rad), carriage_y (m, world), lift_z (m).
+Commands: see `GraspSequence`.
+"""
+
+from __future__ import annotations
+
+from scooplab.controllers.base import Phase
+from scooplab.controllers.grasp_sequence import PARAMS as SEQUENCE_PARAMS
+from scooplab.controllers.grasp_sequence import GraspSequence
+from scooplab.params import Param
+from scooplab.robots import tactile_gripper as G
+
+
+class Reactive(GraspSequence):
+    """Trigger on first pad contact, centre laterally, delay the first-touched finger."""
+
+    name = "reactive"
+    PARAMS = {
+        "contact_threshold_n": Param(0.2, "pad force that counts as contact, N", lo=0.0, hi=100.0),
+        "finger_delay_s": Param(0.04, "closing delay of the first-touched finger, s", lo=0.0, hi=1.0),
+        **SEQUENCE_PARAMS,
+    }
+
+    def reset(self) -> None:
+        super().reset()
+        self._t_delayed: float | None = None
+        self._delayed_finger = 0
+
+    def step(self, obs: dict[str, float]) -> dict[str, float]:
+        t = obs["t"]
+        P = self.params
+        if self.phase == Phase.WAIT:
+            forces = [obs[f"pad_force[{i}]"] for i in range(G.N_PADS)]
+            pad = max(range(G.N_PADS), key=forces.__getitem__)
+            if forces[pad] > P["contact_threshold_n"]:
+                finger = pad // G.N_PHALANGES
+                x, y, nx, ny = G.pad_frames([obs[f"q[{i}]"] for i in range(6)])[pad]
+                reach = 0.5 * P["ball_diameter_m"] + 0.5 * G.PAD_THICKNESS_M
+                ball_y = y + ny * reach  # gripper frame
+                self.carriage_target = obs["carriage_y"] + ball_y
+                self.close[1 - finger] = 1.0
+                self._delayed_finger, self._t_delayed = finger, t + P["finger_delay_s"]
+                self.t_arrival = t
+                self.events.append(("contact_detected", {"t": t, "pad": pad, "force_n": forces[pad],
+                                                         "ball_y_est_m": ball_y}))
+                self.set_phase(Phase.CLOSING, t, pad=pad)
+        if self._t_delayed is not None and t >= self._t_delayed:
+            self.close[self._delayed_finger] = 1.0
+        return self.sequence(obs)

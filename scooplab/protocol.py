@@ -1,0 +1,371 @@
+"""Experiment protocols: TOML file -> validated `Protocol` -> list of `TrialSpec`.
+
+A protocol is data, never code: it is parsed with tomllib and every key is checked against what the scene,
+the controllers and the outcome criterion declare (`scooplab.params.Param`). Any problem raises
+`ProtocolError`, whose message is one line naming the file, the line where known, the key and what was
+expected.
+
+Tables:
+    [protocol]   name, paper ("A", "B" or ""), scene, seed, description
+    [physics]    timestep_s, control_timestep_s, solver_iterations, gravity_m_s2
+    [defaults]   any declared parameter, for every trial
+    [noise]      parameter = { normal = [mean, sd] } | { uniform = [low, high] }, drawn per trial from the
+                 trial's own seed and clipped to the parameter's declared range
+    [[conditions]] controller = "...", repetitions = N, and parameters: a list value is a factor; each block
+                 expands to the product of its lists x repetitions
+    [outcome]    criterion = "...", and its parameters
+
+Seeds: a trial's seed derives from the protocol seed and the trial's identity (its id) through numpy's
+SeedSequence, never from its position in the run, so worker count and order change nothing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scooplab import controllers, outcome, sim
+from scooplab.params import Param, defaults
+from scooplab.sim.physics import PhysicsSpec
+
+MAX_FILE_BYTES = 1 << 20
+MAX_TRIALS = 2_000_000
+NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$")
+PAPERS = ("A", "B", "")
+
+
+class ProtocolError(Exception):
+    """A protocol that cannot be used; `str(e)` is the one line a user sees."""
+
+    def __init__(self, path: str | Path, message: str, key: str = "", line: int | None = None):
+        self.path, self.key, self.line, self.message = str(path), key, line, message
+        where = f"{self.path}:{line}" if line else self.path
+        super().__init__(f"{where}: {key + ': ' if key else ''}{message}")
+
+
+@dataclass(frozen=True)
+class Noise:
+    """One declared source of trial-to-trial variation."""
+
+    param: str
+    kind: str          # "normal" | "uniform"
+    a: float           # mean or low
+    b: float           # sd or high
+
+    def draw(self, rng: np.random.Generator) -> float:
+        return float(rng.normal(self.a, self.b) if self.kind == "normal" else rng.uniform(self.a, self.b))
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One trial: its identity, its seed and every parameter value it runs with (before noise)."""
+
+    trial_id: str
+    controller: str
+    condition: dict[str, Any]
+    rep: int
+    seed: int
+    params: dict[str, Any]
+
+
+@dataclass
+class Condition:
+    controller: str
+    values: dict[str, Any]       # scalar or list per key, in file order
+    repetitions: int
+    index: int
+
+
+@dataclass
+class Protocol:
+    path: Path
+    text: bytes
+    name: str
+    paper: str
+    scene: str
+    seed: int
+    description: str
+    physics: PhysicsSpec
+    defaults: dict[str, Any]
+    noise: list[Noise]
+    conditions: list[Condition]
+    criterion: str
+    outcome: dict[str, Any] = field(default_factory=dict)
+
+    def trials(self, reps: int | None = None) -> list[TrialSpec]:
+        """Every trial, in a stable order; `reps` overrides the repetitions of every condition."""
+        out: list[TrialSpec] = []
+        base = {**declared_defaults(self.scene, None, self.criterion), **self.defaults, **self.outcome}
+        for cond in self.conditions:
+            ctrl_defaults = defaults(controllers.REGISTRY[cond.controller].PARAMS)
+            keys = list(cond.values)
+            axes = [v if isinstance(v, list) else [v] for v in cond.values.values()]
+            for combo in itertools.product(*axes):
+                values = dict(zip(keys, combo, strict=True))
+                stem = "__".join([cond.controller] + [f"{k}={_fmt(v)}" for k, v in values.items()])
+                for rep in range(reps if reps is not None else cond.repetitions):
+                    trial_id = f"{stem}__r{rep:03d}"
+                    params = {**ctrl_defaults, **base, **values}
+                    out.append(TrialSpec(trial_id, cond.controller, values, rep, trial_seed(self.seed, trial_id),
+                                         params))
+        return out
+
+    def draw_noise(self, rng: np.random.Generator) -> dict[str, float]:
+        """Realise the noise model for one trial (in declaration order, clipped to declared ranges)."""
+        spec = all_params(self.scene, None, self.criterion)
+        drawn = {}
+        for n in self.noise:
+            p = spec.get(n.param) or _controller_param(n.param)
+            v = n.draw(rng)
+            lo = -math.inf if p.lo is None else p.lo
+            hi = math.inf if p.hi is None else p.hi
+            drawn[n.param] = min(max(v, lo), hi)
+        return drawn
+
+
+def trial_seed(protocol_seed: int, trial_id: str) -> int:
+    """The trial's seed: SeedSequence(protocol seed, spawn key = hash of the trial id)."""
+    digest = hashlib.sha256(trial_id.encode()).digest()
+    key = tuple(int.from_bytes(digest[i:i + 4], "little") for i in range(0, 16, 4))
+    return int(np.random.SeedSequence(protocol_seed, spawn_key=key).generate_state(1, np.uint64)[0])
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _controller_param(name: str) -> Param | None:
+    for c in controllers.REGISTRY.values():
+        if name in c.PARAMS:
+            return c.PARAMS[name]
+    return None
+
+
+def all_params(scene: str, controller: str | None, criterion: str) -> dict[str, Param]:
+    """Parameters declared by the scene, the criterion and one controller (or, with None, by none)."""
+    out = dict(sim.scene_params(scene))
+    out.update(outcome.CRITERIA[criterion].PARAMS)
+    if controller is not None:
+        out.update(controllers.REGISTRY[controller].PARAMS)
+    return out
+
+
+def declared_defaults(scene: str, controller: str | None, criterion: str) -> dict[str, Any]:
+    return defaults(all_params(scene, controller, criterion))
+
+
+# -- loading -------------------------------------------------------------------------------------------
+def load(path: str | Path) -> Protocol:
+    """Read and validate a protocol file. Raises ProtocolError with a one-line message."""
+    path = Path(path)
+    try:
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise ProtocolError(path, f"file is larger than {MAX_FILE_BYTES} bytes")
+        raw = path.read_bytes()
+    except OSError as e:
+        raise ProtocolError(path, f"cannot read: {e.strerror or e}") from None
+    return loads(raw, path)
+
+
+def loads(raw: bytes, path: str | Path = "<protocol>") -> Protocol:
+    """Validate protocol text (bytes of a TOML file)."""
+    try:
+        text = raw.decode("utf-8")
+        doc = tomllib.loads(text)
+    except UnicodeDecodeError:
+        raise ProtocolError(path, "not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as e:
+        m = re.search(r"\(at line (\d+)", str(e))
+        raise ProtocolError(path, f"TOML syntax error: {e}", line=int(m.group(1)) if m else None) from None
+    except RecursionError:
+        raise ProtocolError(path, "TOML nested too deeply") from None
+    return _Validator(path, text).protocol(doc, raw)
+
+
+class _Validator:
+    """Checks a parsed document; knows where each key is in the text for the error message."""
+
+    def __init__(self, path: Path, text: str):
+        self.path, self.lines = path, text.splitlines()
+
+    def fail(self, key: str, message: str, table: str = "", index: int = 0):
+        raise ProtocolError(self.path, message, key=key, line=self._line(table, index, key.split(".")[-1]))
+
+    def _line(self, table: str, index: int, key: str) -> int | None:
+        """The line of `key` inside the `index`-th occurrence of [table] / [[table]] (best effort)."""
+        start, seen = 0, -1
+        if table:
+            header = re.compile(rf"^\s*\[\[?\s*{re.escape(table)}\s*\]\]?\s*(#.*)?$")
+            for i, line in enumerate(self.lines):
+                if header.match(line):
+                    seen += 1
+                    if seen == index:
+                        start = i
+                        break
+            else:
+                return None
+        pat = re.compile(rf"^\s*{re.escape(key)}\s*=")
+        for i in range(start, len(self.lines)):
+            if i > start and table and self.lines[i].lstrip().startswith("["):
+                break
+            if pat.match(self.lines[i]):
+                return i + 1
+        return start + 1 if table else None
+
+    def table(self, doc: dict, name: str, required: bool = False) -> dict:
+        value = doc.get(name)
+        if value is None:
+            if required:
+                raise ProtocolError(self.path, f"missing the [{name}] table", key=name)
+            return {}
+        if not isinstance(value, dict):
+            self.fail(name, "expected a table")
+        return value
+
+    def protocol(self, doc: dict, raw: bytes) -> Protocol:
+        known = {"protocol", "physics", "defaults", "noise", "conditions", "outcome"}
+        for k in doc:
+            if k not in known:
+                self.fail(k, f"unknown table; expected one of {', '.join(sorted(known))}")
+        head = self.table(doc, "protocol", required=True)
+        for k in head:
+            if k not in ("name", "paper", "scene", "seed", "description"):
+                self.fail(f"protocol.{k}", "unknown key; expected name, paper, scene, seed, description",
+                          "protocol")
+        name = head.get("name")
+        if not isinstance(name, str) or not NAME_RE.match(name):
+            self.fail("protocol.name", "expected a name of letters, digits, '_', '.', '-' (1-80 characters)",
+                      "protocol")
+        paper = head.get("paper", "")
+        if paper not in PAPERS:
+            self.fail("protocol.paper", 'expected "A", "B" or ""', "protocol")
+        scene = head.get("scene")
+        if scene not in sim.SCENES:
+            self.fail("protocol.scene", f"unknown scene {scene!r}; expected one of {', '.join(sim.SCENES)}",
+                      "protocol")
+        seed = head.get("seed", 0)
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            self.fail("protocol.seed", "expected an integer in 0 .. 2^63-1", "protocol")
+        description = head.get("description", "")
+        if not isinstance(description, str):
+            self.fail("protocol.description", "expected a string", "protocol")
+
+        physics = self.physics(self.table(doc, "physics"))
+        out_tab = dict(self.table(doc, "outcome"))
+        criterion = out_tab.pop("criterion", "held_after_lift")
+        if criterion not in outcome.CRITERIA:
+            self.fail("outcome.criterion", f"unknown criterion {criterion!r}; expected one of "
+                      f"{', '.join(outcome.CRITERIA)}", "outcome")
+        crit_params = outcome.CRITERIA[criterion].PARAMS
+        self.values(out_tab, crit_params, "outcome")
+
+        shared = all_params(scene, None, criterion)
+        any_ctrl = {k: v for c in controllers.REGISTRY.values() for k, v in c.PARAMS.items()}
+        dflt = self.table(doc, "defaults")
+        self.values(dflt, {**any_ctrl, **shared}, "defaults")
+        noise = self.noise(self.table(doc, "noise"), {**any_ctrl, **shared})
+        conditions = self.conditions(doc.get("conditions"), scene, criterion)
+        protocol = Protocol(self.path, raw, name, paper, scene, seed, description, physics, dflt, noise,
+                            conditions, criterion, out_tab)
+        self.count(protocol)
+        return protocol
+
+    def physics(self, tab: dict) -> PhysicsSpec:
+        spec = {"timestep_s": Param(0.001, "", lo=1e-5, hi=0.1),
+                "control_timestep_s": Param(0.002, "", lo=1e-5, hi=1.0),
+                "solver_iterations": Param(20, "", lo=1, hi=1000),
+                "gravity_m_s2": Param(9.81, "", lo=0.0, hi=100.0)}
+        self.values(tab, spec, "physics")
+        phys = PhysicsSpec(**{k: tab.get(k, p.default) for k, p in spec.items()})
+        ratio = phys.control_timestep_s / phys.timestep_s
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            self.fail("physics.control_timestep_s", f"expected a whole multiple of timestep_s "
+                      f"({phys.timestep_s}), got {phys.control_timestep_s}", "physics")
+        return phys
+
+    def values(self, tab: dict, spec: dict[str, Param], table: str, index: int = 0, lists: bool = False):
+        for k, v in tab.items():
+            if k not in spec:
+                self.fail(f"{table}.{k}", "unknown parameter" + _suggest(k, spec), table, index)
+            items = v if (lists and isinstance(v, list)) else [v]
+            if lists and isinstance(v, list) and not v:
+                self.fail(f"{table}.{k}", "expected a non-empty list", table, index)
+            for item in items:
+                problem = spec[k].check(item)
+                if problem:
+                    self.fail(f"{table}.{k}", problem, table, index)
+
+    def noise(self, tab: dict, spec: dict[str, Param]) -> list[Noise]:
+        out = []
+        for k, v in tab.items():
+            if k not in spec:
+                self.fail(f"noise.{k}", "unknown parameter" + _suggest(k, spec), "noise")
+            if not isinstance(spec[k].default, float):
+                self.fail(f"noise.{k}", "noise applies to numeric (float) parameters only", "noise")
+            if not isinstance(v, dict) or len(v) != 1 or next(iter(v)) not in ("normal", "uniform"):
+                self.fail(f"noise.{k}", "expected { normal = [mean, sd] } or { uniform = [low, high] }", "noise")
+            kind, args = next(iter(v.items()))
+            if (not isinstance(args, list) or len(args) != 2
+                    or not all(isinstance(a, int | float) and not isinstance(a, bool) and math.isfinite(a)
+                               for a in args)):
+                self.fail(f"noise.{k}", f"expected {kind} = [two finite numbers]", "noise")
+            a, b = float(args[0]), float(args[1])
+            if (kind == "normal" and b < 0) or (kind == "uniform" and b < a):
+                self.fail(f"noise.{k}", "expected sd >= 0" if kind == "normal" else "expected low <= high",
+                          "noise")
+            out.append(Noise(k, kind, a, b))
+        return out
+
+    def conditions(self, conds: Any, scene: str, criterion: str) -> list[Condition]:
+        if conds is None:
+            raise ProtocolError(self.path, "no [[conditions]]: a protocol needs at least one", key="conditions")
+        if not isinstance(conds, list) or not all(isinstance(c, dict) for c in conds):
+            self.fail("conditions", "expected [[conditions]] tables")
+        out = []
+        for i, c in enumerate(conds):
+            c = dict(c)
+            ctrl = c.pop("controller", None)
+            if ctrl not in controllers.REGISTRY:
+                self.fail("conditions.controller", f"unknown controller {ctrl!r}; expected one of "
+                          f"{', '.join(controllers.REGISTRY)}", "conditions", i)
+            reps = c.pop("repetitions", 1)
+            if isinstance(reps, bool) or not isinstance(reps, int) or not 1 <= reps <= 100_000:
+                self.fail("conditions.repetitions", "expected an integer in 1 .. 100000", "conditions", i)
+            self.values(c, all_params(scene, ctrl, criterion), "conditions", i, lists=True)
+            out.append(Condition(ctrl, c, reps, i))
+        return out
+
+    def count(self, protocol: Protocol) -> None:
+        total = 0
+        for c in protocol.conditions:
+            n = c.repetitions
+            for v in c.values.values():
+                n *= len(v) if isinstance(v, list) else 1
+            total += n
+            if total > MAX_TRIALS:
+                self.fail("conditions", f"expands to more than {MAX_TRIALS} trials", "conditions", c.index)
+        ids: dict[str, int] = {}
+        for c in protocol.conditions:
+            keys = list(c.values)
+            axes = [v if isinstance(v, list) else [v] for v in c.values.values()]
+            for combo in itertools.product(*axes):
+                stem = "__".join([c.controller] + [f"{k}={_fmt(v)}" for k, v in zip(keys, combo, strict=True)])
+                if stem in ids:
+                    self.fail("conditions", f"the same trial ({stem}) appears twice (also in block "
+                              f"{ids[stem] + 1})", "conditions", c.index)
+                ids[stem] = c.index
+
+
+def _suggest(key: str, spec: dict[str, Param]) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(key, list(spec), n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""

@@ -1,0 +1,108 @@
+"""Re-check a logged trial from its MCAP file alone.
+
+Three checks, each a verdict:
+* rejudge: the outcome criterion, fed the logged ground truth and commands, gives the logged outcome.
+* controller: a fresh controller fed the logged observations gives the logged commands, bit for bit.
+* resim (optional): the trial re-simulated from the protocol attached to the log and the logged identity
+  and seed reproduces every channel bit for bit (gymnasium's determinism check, on a real trial).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from scooplab import controllers, outcome
+from scooplab.log.mcap_io import read_trial
+from scooplab.log.trial_log import TrialLog
+from scooplab.protocol import loads
+
+
+@dataclass
+class Verdict:
+    check: str
+    ok: bool
+    detail: str
+
+
+def _rows(log: TrialLog, name: str) -> list[dict[str, float]]:
+    ch = log.channels[name]
+    return [dict(zip(ch.fields, row, strict=True)) for row in ch.values.tolist()]
+
+
+def rejudge(log: TrialLog) -> Verdict:
+    meta = log.meta
+    if meta["outcome"] == "error":
+        return Verdict("rejudge", True, f"trial ended in error ({meta['reason']}); nothing to re-judge")
+    judge = outcome.CRITERIA[meta["criterion"]](meta["params"])
+    truth, cmd = log.channels["truth"], log.channels["cmd"]
+    verdict = None
+    for t, tr, c in zip(truth.time_s.tolist(), _rows(log, "truth"), _rows(log, "cmd"), strict=True):
+        verdict = judge.update(t, tr, c)
+        if verdict is not None:
+            break
+    if verdict is None and len(cmd):
+        verdict = ("failure", "tick budget exhausted")
+    logged = (meta["outcome"], meta["reason"])
+    if verdict == logged:
+        return Verdict("rejudge", True, f"{verdict[0]}: {verdict[1]}")
+    return Verdict("rejudge", False, f"logged {logged}, re-judged {verdict}")
+
+
+def replay_controller(log: TrialLog) -> Verdict:
+    meta = log.meta
+    ctrl = controllers.make(meta["controller"], meta["params"])
+    cmd = log.channels["cmd"]
+    if len(cmd) == 0:
+        return Verdict("controller", meta["outcome"] == "error", "no commands logged")
+    out = np.empty_like(cmd.values)
+    for i, obs in enumerate(_rows(log, "obs")[: len(cmd)]):
+        out[i] = list(ctrl.step(obs).values())
+    same = np.array_equal(out, cmd.values, equal_nan=True)
+    if same:
+        return Verdict("controller", True, f"{len(cmd)} commands reproduced bit for bit")
+    bad = np.argwhere(~((out == cmd.values) | (np.isnan(out) & np.isnan(cmd.values))))
+    i, j = bad[0]
+    return Verdict("controller", False, f"{len(bad)} values differ; first at tick {cmd.tick[i]} field "
+                   f"{cmd.fields[j]}: logged {cmd.values[i, j]!r}, replayed {out[i, j]!r}")
+
+
+def resimulate(log: TrialLog) -> tuple[Verdict, TrialLog | None]:
+    from scooplab.runner.trial import run_trial
+
+    meta = log.meta
+    text = log.attachments.get("protocol.toml")
+    if text is None:
+        return Verdict("resim", False, "the log has no protocol attachment"), None
+    protocol = loads(text, f"{meta['trial_id']}.mcap:protocol.toml")
+    specs = {s.trial_id: s for s in protocol.trials(reps=int(meta["rep"]) + 1)}
+    spec = specs.get(meta["trial_id"])
+    if spec is None or spec.seed != meta["seed"]:
+        return Verdict("resim", False, "the attached protocol does not define this trial with this seed"), None
+    fresh = run_trial(protocol, spec)
+    problems = []
+    for key in ("outcome", "reason", "params"):
+        if fresh.meta[key] != meta[key]:
+            problems.append(f"{key}: logged {meta[key]!r}, re-simulated {fresh.meta[key]!r}")
+    for name, ch in log.channels.items():
+        other = fresh.channels.get(name)
+        if other is None or other.fields != ch.fields or not np.array_equal(other.tick, ch.tick):
+            problems.append(f"channel {name}: different shape or ticks")
+        elif not np.array_equal(other.values.view(np.uint64), ch.values.view(np.uint64)):
+            n = int(np.count_nonzero(other.values.view(np.uint64) != ch.values.view(np.uint64)))
+            problems.append(f"channel {name}: {n} values differ")
+    if problems:
+        return Verdict("resim", False, "; ".join(problems)), fresh
+    n = sum(c.values.size for c in log.channels.values())
+    return Verdict("resim", True, f"{len(log.channels)} channels, {n} values identical bit for bit"), fresh
+
+
+def replay(path: str | Path, resim: bool = False) -> list[Verdict]:
+    """All checks on one trial file. Raises LogError for an unreadable file."""
+    log = read_trial(path)
+    verdicts = [rejudge(log), replay_controller(log)]
+    if resim:
+        verdicts.append(resimulate(log)[0])
+    return verdicts

@@ -1,0 +1,119 @@
+"""Small statistics used by the paper reports: binomial confidence intervals and 2x2 chi-square tests.
+
+Everything here works on plain counts (successes out of n trials), so the functions can be checked
+against published numbers without any DataFrame around them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import stats as _sps
+
+__all__ = ["wilson_interval", "chi2_2x2", "format_p", "significance_stars"]
+
+
+def _check_counts(successes: int, n: int, what: str = "") -> None:
+    if n < 0 or successes < 0 or successes > n:
+        raise ValueError(f"invalid counts{what}: {successes} successes out of {n}")
+
+
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion.
+
+    The same formula as ``statsmodels.stats.proportion.proportion_confint(method="wilson")``:
+    centre ``(p + z^2 / 2n) / (1 + z^2 / n)``, half-width
+    ``z / (1 + z^2 / n) * sqrt(p (1 - p) / n + z^2 / 4n^2)``, with ``z`` the two-sided normal quantile.
+
+    Args:
+        successes: number of successes, ``0 <= successes <= n``.
+        n: number of trials.
+        confidence: two-sided confidence level in (0, 1).
+
+    Returns:
+        ``(low, high)`` as proportions in [0, 1]; ``(nan, nan)`` when ``n == 0``.
+
+    Raises:
+        ValueError: on negative counts, ``successes > n`` or a confidence outside (0, 1).
+    """
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    successes, n = int(successes), int(n)
+    _check_counts(successes, n)
+    if n == 0:
+        return (math.nan, math.nan)
+    z = float(_sps.norm.ppf(1.0 - (1.0 - confidence) / 2.0))
+    p = successes / n
+    z2 = z * z
+    denom = 1.0 + z2 / n
+    centre = (p + z2 / (2.0 * n)) / denom
+    half = z / denom * math.sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * n))
+    low = 0.0 if successes == 0 else max(0.0, centre - half)
+    high = 1.0 if successes == n else min(1.0, centre + half)
+    return (low, high)
+
+
+def chi2_2x2(s1: int, n1: int, s2: int, n2: int, *, yates: bool = True) -> tuple[float, float]:
+    """Chi-square test of independence on a 2x2 table (group x success/failure).
+
+    The table is ``[[s1, n1 - s1], [s2, n2 - s2]]``; the test is
+    :func:`scipy.stats.chi2_contingency` with one degree of freedom, Yates' continuity correction by
+    default (the correction scipy applies is clipped so it never exceeds ``|observed - expected|``;
+    identical rates give chi2 = 0, p = 1).
+
+    Args:
+        s1: successes in group 1.
+        n1: trials in group 1.
+        s2: successes in group 2.
+        n2: trials in group 2.
+        yates: apply Yates' continuity correction.
+
+    Returns:
+        ``(chi2, p)``; ``(nan, nan)`` when the test is undefined: an empty group, or a zero margin
+        (no successes at all or no failures at all, e.g. both rates 0 %).
+
+    Raises:
+        ValueError: on negative counts or more successes than trials.
+    """
+    s1, n1, s2, n2 = int(s1), int(n1), int(s2), int(n2)
+    _check_counts(s1, n1, " (group 1)")
+    _check_counts(s2, n2, " (group 2)")
+    if n1 == 0 or n2 == 0 or s1 + s2 == 0 or s1 + s2 == n1 + n2:
+        return (math.nan, math.nan)
+    table = np.array([[s1, n1 - s1], [s2, n2 - s2]], dtype=float)
+    res = _sps.chi2_contingency(table, correction=yates)
+    return (float(res.statistic), float(res.pvalue))
+
+
+def significance_stars(p: float) -> str:
+    """The paper's asterisk convention: ``"**"`` for p < 0.01, ``"*"`` for p < 0.05, else ``""``.
+
+    Args:
+        p: a p-value (NaN gives ``""``).
+
+    Returns:
+        The stars string.
+    """
+    if p is None or not np.isfinite(p):
+        return ""
+    if p < 0.01:
+        return "**"
+    if p < 0.05:
+        return "*"
+    return ""
+
+
+def format_p(p: float | None) -> str:
+    """A p-value printed like the paper's Table I: ``"<0.001**"``, ``"0.030*"``, ``"0.554"``, ``"NA"``.
+
+    Args:
+        p: the p-value, or None / NaN when the test is undefined.
+
+    Returns:
+        The formatted string.
+    """
+    if p is None or not np.isfinite(p):
+        return "NA"
+    body = "<0.001" if p < 0.001 else f"{p:.3f}"
+    return body + significance_stars(p)

@@ -1,0 +1,249 @@
+"""Paper B's report (Lynch & McGinn, tactile sensing for grasping a rolling ball): Table I side by side
+with the paper, the discussion's claims checked on the run, and Fig. 3 / Fig. 5 style figures.
+
+Table I semantics. Rows are the paper's: offsets 0, 11, 23, 34, 46, 57, 69 mm (printed rounded down; a
+run offset maps to ``floor(offset)`` when that is one of them, negative offsets are left out), x speed
+x delay. ``delay_ms`` is the grasp time minus the optimum (0.17 s before contact): a predictive lead
+time within 5 ms of 0.30 / 0.17 / 0.04 s gives -133 / 0 / +133; other lead times (a sweep) do not
+enter Table I. Control = predictive trials at that delay; reactive = reactive trials at that offset
+and speed, the same group compared with each of the three delays (as in the paper). ``n`` counts
+success + failure; error / aborted trials are counted in ``*_errors``. Rows without any trial in the
+run are left out; a row with trials on one side only has NaN on the other.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import render
+from .reference import tactile_table1
+from .stats import chi2_2x2
+from .tactile_data import PAPER_SPEEDS_M_S, TABLE_LEADS_S, Counts, counts, prepare
+from .tactile_display import LATEX_HEADERS, display_table
+from .tactile_figures import figures
+from .tactile_findings import Finding, findings
+
+__all__ = ["Finding", "TABLE1_COLUMNS", "display_table", "figures", "findings", "table1", "tactile_report"]
+
+_SIM_COLUMNS = (
+    "offset_mm",
+    "speed_m_s",
+    "delay_ms",
+    "control_n",
+    "control_success_pct",
+    "reactive_n",
+    "reactive_success_pct",
+    "chi2",
+    "p_value",
+)
+_PAPER_COLUMNS = tuple(f"paper_{c}" for c in _SIM_COLUMNS[3:]) + ("paper_p_text",)
+#: Columns of :func:`table1`, in order.
+TABLE1_COLUMNS = (
+    _SIM_COLUMNS
+    + ("control_ci_low_pct", "control_ci_high_pct", "reactive_ci_low_pct", "reactive_ci_high_pct")
+    + ("control_errors", "reactive_errors")
+    + _PAPER_COLUMNS
+)
+_COUNT_COLUMNS = ("control_n", "reactive_n", "control_errors", "reactive_errors", "paper_control_n")
+_COUNT_COLUMNS += ("paper_reactive_n",)
+
+
+def _side(c: Counts | None, prefix: str) -> dict[str, float]:
+    if c is None:
+        keys = ("n", "success_pct", "ci_low_pct", "ci_high_pct", "errors")
+        return {f"{prefix}_{k}": math.nan for k in keys}
+    lo, hi = c.wilson_pct()
+    return {
+        f"{prefix}_n": c.n,
+        f"{prefix}_success_pct": c.pct,
+        f"{prefix}_ci_low_pct": lo,
+        f"{prefix}_ci_high_pct": hi,
+        f"{prefix}_errors": c.errors,
+    }
+
+
+def _paper_lookup() -> dict[tuple[int, float, int], dict]:
+    ref = tactile_table1()
+    keys = zip(ref["offset_mm"], ref["speed_m_s"], ref["delay_ms"], strict=True)
+    return {
+        (int(o), round(float(s), 4), int(dl)): row
+        for (o, s, dl), row in zip(keys, ref.to_dict("records"), strict=True)
+    }
+
+
+def table1(trials: pd.DataFrame) -> pd.DataFrame:
+    """Table I of paper B computed on a run, with the paper's values alongside.
+
+    Args:
+        trials: the runner's trial index (one row per trial; see the module docstring).
+
+    Returns:
+        One row per (offset_mm, speed_m_s, delay_ms) with trials in the run, sorted like the paper, with
+        the columns :data:`TABLE1_COLUMNS`: the simulated ``control_n`` ... ``p_value`` (named like the
+        paper's CSV; percentages 0..100; chi-square with Yates' correction), Wilson 95 % bounds in
+        percent, error counts, then ``paper_*`` (the published values; ``paper_p_value`` is NaN where the
+        paper prints only ``<0.001`` or ``NA``, the printed string is in ``paper_p_text``). Count columns
+        are nullable integers.
+    """
+    d = prepare(trials)
+    d = d[d["table_offset"].notna()]
+    pred = d[(d["controller"] == "predictive") & d["delay_ms"].notna()]
+    reac = d[d["controller"] == "reactive"]
+    pred_groups = {k: counts(g) for k, g in pred.groupby(["table_offset", "speed", "delay_ms"])}
+    reac_groups = {k: counts(g) for k, g in reac.groupby(["table_offset", "speed"])}
+    keys = set(pred_groups)
+    for off, spd in reac_groups:
+        keys.update((off, spd, float(dl)) for dl in TABLE_LEADS_S.values())
+    paper = _paper_lookup()
+    rows = []
+    for off, spd, dl in sorted(keys):
+        c, r = pred_groups.get((off, spd, dl)), reac_groups.get((off, spd))
+        chi2, p = (
+            chi2_2x2(c.successes, c.n, r.successes, r.n)
+            if c is not None and r is not None
+            else (math.nan,) * 2
+        )
+        row: dict[str, object] = {
+            "offset_mm": off,
+            "speed_m_s": spd,
+            "delay_ms": dl,
+            "chi2": chi2,
+            "p_value": p,
+        }
+        row |= _side(c, "control") | _side(r, "reactive")
+        ref = paper.get((int(off), round(spd, 4), int(dl))) if float(off).is_integer() else None
+        for col in _SIM_COLUMNS[3:]:
+            row[f"paper_{col}"] = math.nan if ref is None else ref[col]
+        row["paper_p_text"] = None if ref is None else str(ref["p_text"])
+        rows.append(row)
+    out = pd.DataFrame(rows, columns=list(TABLE1_COLUMNS))
+    for col in TABLE1_COLUMNS:
+        if col != "paper_p_text":
+            out[col] = pd.to_numeric(out[col], errors="coerce").astype(float)
+    if len(out) and np.all(np.mod(out["offset_mm"], 1) == 0):
+        out["offset_mm"] = out["offset_mm"].astype("int64")
+    out["delay_ms"] = out["delay_ms"].astype("int64")
+    for col in _COUNT_COLUMNS:
+        out[col] = out[col].round().astype("Int64")
+    out["paper_p_text"] = out["paper_p_text"].astype(object)
+    return out.reset_index(drop=True)
+
+
+# ---------------------------------------------------------------------------------------------- report
+def _run_counts(trials: pd.DataFrame) -> tuple[int, int, int, int]:
+    d = prepare(trials)
+    c = counts(d)
+    return (len(d), c.successes, c.n - c.successes, c.errors)
+
+
+def _title(trials: pd.DataFrame, run_name: str | None, run_counts: tuple[int, int, int, int]) -> str:
+    protos = []
+    if "protocol_name" in trials.columns:
+        protos = sorted({str(p) for p in trials["protocol_name"].dropna()})
+    name = run_name or trials.attrs.get("run_name") or trials.attrs.get("run") or ""
+    label = " / ".join(x for x in [str(name), ", ".join(protos)] if x) or "unnamed run"
+    total, s, f, e = run_counts
+    return (
+        f"Paper B (Lynch & McGinn, tactile grasping of a rolling ball) - {label}: "
+        f"{total} trials ({s} success, {f} failure, {e} error/aborted)"
+    )
+
+
+def _error_line(table: pd.DataFrame, run_errors: int) -> str:
+    ce = int(table["control_errors"].fillna(0).sum()) if len(table) else 0
+    # a reactive group is repeated under its three delays: count it once
+    re_ = (
+        int(table.drop_duplicates(["offset_mm", "speed_m_s"])["reactive_errors"].fillna(0).sum())
+        if len(table)
+        else 0
+    )
+    return (
+        f"Error/aborted trials (excluded from n, counted per row in the err c/r column / CSV): {ce} control "
+        f"and {re_} reactive in Table I rows; {run_errors} in the whole run (negative offsets and sweep "
+        "leads included)."
+    )
+
+
+def _paper_speed_note(table: pd.DataFrame) -> str:
+    off = sorted({float(s) for s in table["speed_m_s"]} - {float(s) for s in PAPER_SPEEDS_M_S})
+    return f"Speeds not in the paper (no paper values): {off}." if off else ""
+
+
+def tactile_report(
+    trials: pd.DataFrame, out_dir: Path | None, fmt: str = "table", *, run_name: str | None = None
+) -> str:
+    """Paper B's report: title, Table I (sim vs paper), the error-trial count and the findings.
+
+    Args:
+        trials: the runner's trial index.
+        out_dir: when given, also writes ``table1.csv``, ``table1.md``, ``table1.tex``, ``findings.md`` and
+            the PNG figures there (created if needed).
+        fmt: ``table`` (aligned text), ``md``, ``csv`` (Table I only, machine-readable) or ``latex``.
+        run_name: name shown in the title (default ``trials.attrs["run_name"]`` if set).
+
+    Returns:
+        The text to print.
+
+    Raises:
+        ValueError: on an unknown format.
+    """
+    if fmt not in render.FORMATS:
+        raise ValueError(f"unknown format {fmt!r}; expected one of {render.FORMATS}")
+    table = table1(trials)
+    found = findings(trials, table)
+    run_counts = _run_counts(trials)
+    title = _title(trials, run_name, run_counts)
+    disp = display_table(table)
+    align = "r" * disp.shape[1]
+    notes = "\n".join(x for x in [_error_line(table, run_counts[3]), _paper_speed_note(table)] if x)
+    if not len(table):
+        notes = (
+            "No trial falls in a Table I row (offsets >= 0 at lead 0.30/0.17/0.04 s or reactive).\n" + notes
+        )
+    md = "\n\n".join(
+        [
+            f"# {title}",
+            "## Table I",
+            render.render_markdown(disp, align=align),
+            notes,
+            "## Findings",
+            render.render_findings(found, "md"),
+        ]
+    )
+    heads = [LATEX_HEADERS.get(c, render.latex_escape(c)) for c in disp.columns]
+    tex = render.render_latex(
+        disp, align=align, headers=heads, caption=f"{title}. {notes}", label="tab:tactile1"
+    )
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "table1.csv").write_text(render.render_csv(table), encoding="utf-8")
+        (out / "table1.md").write_text(md + "\n", encoding="utf-8")
+        (out / "table1.tex").write_text(tex + "\n", encoding="utf-8")
+        (out / "findings.md").write_text(
+            f"# Findings: {title}\n\n" + render.render_findings(found, "md", details=True) + "\n",
+            encoding="utf-8",
+        )
+        figures(trials, out)
+    if fmt == "csv":
+        return render.render_csv(table)
+    if fmt == "md":
+        return md
+    if fmt == "latex":
+        return f"% {title}\n{tex}\n\n" + render.render_findings(found, "latex")
+    return "\n".join(
+        [
+            title,
+            "",
+            "Table I",
+            render.render_text(disp, align=align),
+            notes,
+            "",
+            "Findings",
+            render.render_findings(found, "table"),
+        ]
+    )

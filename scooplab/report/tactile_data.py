@@ -1,0 +1,238 @@
+"""Shared preparation of paper B's trial DataFrame for the Table I, findings and figures code.
+
+The input is the runner's index, one row per trial (see :func:`prepare`). Outcomes other than
+``success`` / ``failure`` (``error``, ``aborted``, anything unexpected) are *error trials*: they are kept,
+counted and reported apart, and excluded from every success rate's denominator.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .stats import wilson_interval
+
+__all__ = [
+    "LEAD_TOL_S",
+    "OPTIMUM_LEAD_S",
+    "PAPER_OFFSETS_MM",
+    "PAPER_OFFSET_RUN_MM",
+    "PAPER_SPEEDS_M_S",
+    "TABLE_LEADS_S",
+    "Counts",
+    "counts",
+    "curve_argmax",
+    "lead_curve",
+    "lead_mask",
+    "prepare",
+    "sweep_leads",
+]
+
+#: Ball speeds of the paper (m/s).
+PAPER_SPEEDS_M_S = (0.8044, 0.8955, 0.9866)
+#: Table I's offsets as printed (rounded down), and the run offset each stands for.
+PAPER_OFFSETS_MM = (0, 11, 23, 34, 46, 57, 69)
+PAPER_OFFSET_RUN_MM = {0: 0.0, 11: 11.5, 23: 23.0, 34: 34.5, 46: 46.0, 57: 57.5, 69: 69.0}
+#: The optimum grasp initiation time before contact (s), and Table I's three leads -> delay (ms).
+OPTIMUM_LEAD_S = 0.17
+TABLE_LEADS_S = {0.30: -133, 0.17: 0, 0.04: 133}
+#: A run lead time matches a Table I lead when within this tolerance (s).
+LEAD_TOL_S = 0.005
+
+_REQUIRED = ("controller", "ball_speed_m_s", "offset_mm", "outcome")
+
+
+@dataclass(frozen=True)
+class Counts:
+    """Outcome counts of a group of trials.
+
+    Attributes:
+        successes: trials with outcome ``success``.
+        n: successes + failures (the denominator of the success rate).
+        errors: trials with any other outcome (``error``, ``aborted``, ...), excluded from ``n``.
+    """
+
+    successes: int
+    n: int
+    errors: int
+
+    @property
+    def total(self) -> int:
+        """All trials of the group, errors included."""
+        return self.n + self.errors
+
+    @property
+    def rate(self) -> float:
+        """Success proportion in [0, 1]; NaN when ``n == 0``."""
+        return self.successes / self.n if self.n else math.nan
+
+    @property
+    def pct(self) -> float:
+        """Success rate in percent; NaN when ``n == 0``."""
+        return 100.0 * self.rate
+
+    def wilson_pct(self) -> tuple[float, float]:
+        """Wilson 95 % interval of the success rate, in percent."""
+        lo, hi = wilson_interval(self.successes, self.n)
+        return (100.0 * lo, 100.0 * hi)
+
+    def describe(self) -> str:
+        """E.g. ``"93.5% (129/138)"`` or ``"n/a (0 trials)"``."""
+        if not self.n:
+            return f"n/a (0 of {self.total} trials valid)" if self.errors else "n/a (no trials)"
+        return f"{self.pct:.1f}% ({self.successes}/{self.n})"
+
+
+def counts(df: pd.DataFrame) -> Counts:
+    """Outcome counts of the prepared trials in ``df``.
+
+    Args:
+        df: rows of :func:`prepare`'s output.
+
+    Returns:
+        The :class:`Counts`.
+    """
+    return Counts(int(df["success"].sum()), int(df["valid"].sum()), int(df["is_error"].sum()))
+
+
+def _table_offset(offset: float) -> float:
+    """Table I row offset for a run offset: the paper's rounded-down value, NaN for negative offsets."""
+    if not np.isfinite(offset) or offset < -1e-6:
+        return math.nan
+    floored = math.floor(offset + 1e-6)
+    return float(floored) if floored in PAPER_OFFSETS_MM else round(float(offset), 3)
+
+
+def _delay_ms(lead: float) -> float:
+    """Table I delay for a lead time, NaN unless within :data:`LEAD_TOL_S` of 0.30 / 0.17 / 0.04 s."""
+    if not np.isfinite(lead):
+        return math.nan
+    best = min(TABLE_LEADS_S, key=lambda t: abs(t - lead))
+    return float(TABLE_LEADS_S[best]) if abs(best - lead) <= LEAD_TOL_S + 1e-12 else math.nan
+
+
+def prepare(trials: pd.DataFrame) -> pd.DataFrame:
+    """Normalise the runner's trial index for the paper B report.
+
+    Keeps only paper B rows when a ``paper`` column exists, and controllers ``predictive`` and
+    ``reactive``. Adds the columns ``speed`` (rounded to 0.1 mm/s), ``offset`` (rounded to 1 um),
+    ``lead`` (s, NaN for reactive), ``success``, ``valid`` (success or failure), ``is_error``,
+    ``table_offset`` (Table I row offset, NaN for negative offsets) and ``delay_ms`` (Table I delay,
+    NaN for reactive trials and for lead times outside Table I, e.g. a sweep).
+
+    Args:
+        trials: one row per trial with at least ``controller``, ``ball_speed_m_s``, ``offset_mm``,
+            ``outcome`` and, for predictive trials, ``lead_time_s``.
+
+    Returns:
+        A new DataFrame with the input's ``trial_id``, ``controller``, ``ball_speed_m_s``, ``offset_mm``,
+        ``outcome``, ``lead_time_s`` and ``paper`` columns (when present) and the derived ones; the
+        input is not modified.
+
+    Raises:
+        ValueError: when a required column is missing.
+    """
+    missing = [c for c in _REQUIRED if c not in trials.columns]
+    if missing:
+        raise ValueError(f"trials lack required columns {missing}")
+    keep = [c for c in (*_REQUIRED, "lead_time_s", "paper", "trial_id") if c in trials.columns]
+    d = trials[keep].copy()
+    if "paper" in d.columns:
+        d = d[d["paper"].astype(str).str.strip().str.upper() == "B"].copy()
+    d["controller"] = d["controller"].astype(str).str.strip().str.lower()
+    d = d[d["controller"].isin(["predictive", "reactive"])].copy()
+    outcome = d["outcome"].astype(str).str.strip().str.lower()
+    d["success"] = (outcome == "success").to_numpy()
+    d["valid"] = outcome.isin(["success", "failure"]).to_numpy()
+    d["is_error"] = ~d["valid"]
+    d["speed"] = pd.to_numeric(d["ball_speed_m_s"], errors="coerce").astype(float).round(4)
+    d["offset"] = pd.to_numeric(d["offset_mm"], errors="coerce").astype(float).round(6)
+    lead = (
+        pd.to_numeric(d["lead_time_s"], errors="coerce").astype(float)
+        if "lead_time_s" in d.columns
+        else pd.Series(np.nan, index=d.index)
+    )
+    d["lead"] = lead.where(d["controller"] == "predictive").round(6)
+    d["table_offset"] = [_table_offset(o) for o in d["offset"]]
+    d["delay_ms"] = [_delay_ms(x) for x in d["lead"]]
+    return d
+
+
+def lead_mask(d: pd.DataFrame, lead_s: float, tol_s: float = LEAD_TOL_S) -> pd.Series:
+    """Predictive trials of ``d`` whose lead time is within ``tol_s`` of ``lead_s``.
+
+    Args:
+        d: prepared trials.
+        lead_s: the lead time (s).
+        tol_s: tolerance (s).
+
+    Returns:
+        A boolean mask aligned with ``d``.
+    """
+    return (d["controller"] == "predictive") & ((d["lead"] - lead_s).abs() <= tol_s + 1e-12)
+
+
+def sweep_leads(d: pd.DataFrame) -> list[float]:
+    """Distinct predictive lead times (s, rounded to 1 ms) with at least one valid trial.
+
+    Args:
+        d: prepared trials (:func:`scooplab.report.tactile_data.prepare`).
+
+    Returns:
+        Sorted lead times.
+    """
+    p = d[(d["controller"] == "predictive") & d["valid"] & d["lead"].notna()]
+    return sorted({round(float(x), 3) for x in p["lead"]})
+
+
+def lead_curve(d: pd.DataFrame, leads: list[float] | None = None) -> pd.DataFrame:
+    """Mean success (0..1) over offsets per predictive lead time, per speed and over speeds.
+
+    Success is first computed per (lead, speed, offset) cell, then averaged over the offsets, then over
+    the speeds (column ``mean``), as for the paper's Fig. 3. Only (speed, offset) cells present at every
+    lead enter, so that all leads are averaged over the same conditions (all cells if none is common).
+
+    Args:
+        d: prepared trials.
+        leads: lead times to use (default :func:`sweep_leads`).
+
+    Returns:
+        Index ``lead_s`` (sorted), one column per speed and ``mean``; ``attrs["cells"]`` the number of
+        (speed, offset) cells used, ``attrs["cell_keys"]`` those cells as ``(speed, offset)`` pairs.
+    """
+    leads = sweep_leads(d) if leads is None else leads
+    p = d[(d["controller"] == "predictive") & d["valid"] & d["lead"].notna()].copy()
+    p["lead_s"] = p["lead"].round(3)
+    p = p[p["lead_s"].isin(leads)]
+    if p.empty:
+        return pd.DataFrame(columns=["mean"])
+    cell = p.groupby(["lead_s", "speed", "offset"])["success"].mean().reset_index()
+    per_lead = cell.groupby("lead_s").apply(lambda g: set(zip(g["speed"], g["offset"], strict=True)))
+    common = set.intersection(*per_lead.tolist()) if len(per_lead) else set()
+    if common:
+        keys = pd.Series(list(zip(cell["speed"], cell["offset"], strict=True)), index=cell.index)
+        cell = cell[keys.isin(common)]
+    wide = cell.groupby(["lead_s", "speed"])["success"].mean().unstack("speed").sort_index()
+    wide["mean"] = wide.mean(axis=1)
+    used = sorted(set(zip(cell["speed"], cell["offset"], strict=True)))
+    wide.attrs["cells"] = len(used)
+    wide.attrs["cell_keys"] = used
+    return wide
+
+
+def curve_argmax(curve: pd.Series) -> tuple[float, list[float]]:
+    """The lead of a curve's maximum (the smallest on ties) and all tied leads, NaNs ignored.
+
+    Args:
+        curve: success by lead time (index).
+
+    Returns:
+        ``(best, ties)``.
+    """
+    c = curve.dropna()
+    best = float(c.max())
+    ties = [float(x) for x in c.index[np.isclose(c.to_numpy(), best)]]
+    return ties[0], ties

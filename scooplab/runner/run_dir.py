@@ -1,0 +1,91 @@
+"""A run directory on disk: its layout, what is finished, and the run's manifest.
+
+    RUN_DIR/
+      run.json                 protocol name and digest, the command's options, scooplab version
+      protocol.toml            a copy of the protocol as run
+      trials/<trial-id>.mcap   one finished trial each (the source of truth)
+      trials/<trial-id>.rrd    its Rerun recording (optional, rebuilt from the MCAP on demand)
+      trials/quarantine/       files that failed the integrity check, kept (never deleted) for inspection
+
+A trial counts as finished only when its MCAP file exists under its final name (files are written under a
+temporary name and renamed when complete) and passes `check_trial` (a summary and an outcome). Resuming runs
+exactly the trials that are not finished.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from pathlib import Path
+
+from scooplab import __version__
+from scooplab.log.mcap_io import check_trial
+from scooplab.protocol import Protocol, TrialSpec
+
+
+class RunDirError(Exception):
+    """A run directory that cannot be used for this protocol; `str(e)` is one line."""
+
+
+def default_run_dir(protocol: Protocol, root: Path = Path("runs")) -> Path:
+    """runs/<protocol-name>/<UTC timestamp>."""
+    return root / protocol.name / time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+
+
+def trial_path(run_dir: Path, trial_id: str, suffix: str = ".mcap") -> Path:
+    return run_dir / "trials" / f"{trial_id}{suffix}"
+
+
+def prepare(run_dir: Path, protocol: Protocol, reps: int | None) -> None:
+    """Create the layout, or check that an existing run directory holds this same protocol."""
+    digest = hashlib.sha256(protocol.text).hexdigest()
+    manifest = run_dir / "run.json"
+    if manifest.exists():
+        try:
+            old = json.loads(manifest.read_text())
+        except (OSError, ValueError) as e:
+            raise RunDirError(f"{manifest}: unreadable run manifest ({e})") from None
+        if old.get("protocol_sha256") != digest:
+            raise RunDirError(f"{run_dir} holds a run of another protocol (or an edited one): "
+                              f"use a new RUN_DIR (-o) to run this one")
+    (run_dir / "trials").mkdir(parents=True, exist_ok=True)
+    if not manifest.exists():
+        (run_dir / "protocol.toml").write_bytes(protocol.text)
+        tmp = manifest.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps({"protocol_name": protocol.name, "protocol_sha256": digest,
+                                   "protocol_path": str(protocol.path), "reps": reps,
+                                   "scooplab_version": __version__,
+                                   "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())},
+                                  indent=2))
+        os.replace(tmp, manifest)
+
+
+def pending(run_dir: Path, specs: list[TrialSpec]) -> tuple[list[TrialSpec], int, list[str]]:
+    """The trials still to run, how many are finished, and notes on files set aside.
+
+    Leftover temporary files of interrupted writes are removed (they are partial by construction); a
+    final-named file that fails the integrity check is moved to trials/quarantine/ and its trial re-run.
+    """
+    trials = run_dir / "trials"
+    notes: list[str] = []
+    for tmp in trials.glob(".*.tmp*"):
+        tmp.unlink(missing_ok=True)
+    todo, done = [], 0
+    for spec in specs:
+        path = trial_path(run_dir, spec.trial_id)
+        if not path.exists():
+            todo.append(spec)
+            continue
+        ok, reason = check_trial(path)
+        if ok:
+            done += 1
+            continue
+        quarantine = trials / "quarantine"
+        quarantine.mkdir(exist_ok=True)
+        dest = quarantine / f"{path.name}.{int(time.time())}"
+        os.replace(path, dest)
+        notes.append(f"{path.name}: {reason}; moved to {dest} and re-run")
+        todo.append(spec)
+    return todo, done, notes

@@ -1,0 +1,132 @@
+"""One trial, start to finish, inside a worker: plant + controller + recorder + judge -> TrialLog.
+
+    obs = plant.reset(params, rng)
+    each control tick:  cmd = controller.step(obs); record(obs, cmd, truth); judge;
+                        plant.apply(cmd); plant.advance(); obs = plant.observe()
+
+The trial's randomness all comes from one numpy Generator seeded with the trial's seed: first the noise
+model's draws (in declaration order), then whatever the plant draws per tick. A plant is reused across the
+trials of a worker; its `reset` rebuilds the scene from nothing, so a trial does not depend on its
+predecessors (checked by the determinism tests and `replay --resim`).
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from typing import Any
+
+import numpy as np
+
+from scooplab import controllers, outcome, sim
+from scooplab.log.provenance import provenance
+from scooplab.log.recorder import Recorder
+from scooplab.log.trial_log import POSE_SUFFIXES, TrialLog
+from scooplab.protocol import Protocol, TrialSpec
+
+POSE_RATE_HZ = 100.0  # body poses for the 3D views; the numeric channels keep the full control rate
+
+_PLANTS: dict[tuple, Any] = {}
+
+
+def _plant(protocol: Protocol):
+    key = (protocol.scene, protocol.physics)
+    if key not in _PLANTS:
+        _PLANTS[key] = sim.plant_class(protocol.scene)(protocol.physics)
+    return _PLANTS[key]
+
+
+def trial_params(protocol: Protocol, spec: TrialSpec) -> tuple[dict[str, Any], dict[str, float], np.random.Generator]:
+    """The trial's parameters with the noise model realised, the draws alone, and the Generator after them."""
+    rng = np.random.default_rng(spec.seed)
+    drawn = protocol.draw_noise(rng)
+    return {**spec.params, **drawn}, drawn, rng
+
+
+def run_trial(protocol: Protocol, spec: TrialSpec) -> TrialLog:
+    """Run one trial and return its complete log (outcome "error" with the reason if anything failed)."""
+    wall0 = time.perf_counter()
+    params, drawn, rng = trial_params(protocol, spec)
+    dt = protocol.physics.control_timestep_s
+    judge = outcome.CRITERIA[protocol.criterion](params)
+    max_ticks = int(np.ceil(params["max_time_s"] / dt)) + 2
+    pose_every = max(1, int(round(1.0 / (POSE_RATE_HZ * dt))))
+    ctrl = controllers.make(spec.controller, params)
+    plant = _plant(protocol)
+    bodies: list = []
+    rec = None
+    verdict: tuple[str, str] | None = None
+    tick = 0
+    try:
+        obs = plant.reset(params, rng)
+        bodies = plant.bodies()
+        pose_fields = tuple(f"{b.name}.{s}" for b in bodies for s in POSE_SUFFIXES)
+        rec = Recorder({"obs": plant.obs_fields, "cmd": ctrl.COMMAND_FIELDS, "truth": plant.truth_fields,
+                        "truth_poses": pose_fields}, max_ticks, dt)
+        ctrl.reset()
+        for tick in range(max_ticks):
+            cmd = ctrl.step(obs)
+            truth = plant.truth()
+            rec.record("obs", tick, list(obs.values()))
+            rec.record("cmd", tick, list(cmd.values()))
+            rec.record("truth", tick, list(truth.values()))
+            if tick % pose_every == 0:
+                rec.record("truth_poses", tick, plant.poses())
+            if ctrl.events:
+                for kind, detail in ctrl.events:
+                    rec.event(tick, kind, detail)
+                ctrl.events.clear()
+            verdict = judge.update(tick * dt, truth, cmd)
+            if verdict is not None:
+                break
+            plant.apply(cmd)
+            plant.advance()
+            reason = plant.diverged()
+            if reason:
+                verdict = ("error", reason)
+                break
+            obs = plant.observe()
+        else:
+            verdict = ("failure", "tick budget exhausted")
+        if tick % pose_every and rec is not None:
+            rec.record("truth_poses", tick, plant.poses())  # the final pose, for the viewers
+    except Exception as e:  # a trial that raises is recorded, and the run goes on
+        tb = traceback.format_exc(limit=4).strip().splitlines()
+        verdict = ("error", f"{type(e).__name__}: {e} [{tb[-3].strip() if len(tb) >= 3 else ''}]")
+        if rec is None:
+            rec = Recorder({}, 1, dt)
+    assert verdict is not None
+    if rec is not None:
+        rec.event(tick, "outcome", {"outcome": verdict[0], "reason": verdict[1]})
+    meta = {
+        "trial_id": spec.trial_id, "protocol_name": protocol.name, "paper": protocol.paper,
+        "scene": protocol.scene, "controller": spec.controller, "condition": spec.condition,
+        "rep": spec.rep, "seed": spec.seed, "params": params, "noise": drawn,
+        "outcome": verdict[0], "reason": verdict[1],
+        "control_timestep_s": dt, "physics_timestep_s": protocol.physics.timestep_s,
+        "physics": {"timestep_s": protocol.physics.timestep_s, "control_timestep_s": dt,
+                    "solver_iterations": protocol.physics.solver_iterations,
+                    "gravity_m_s2": protocol.physics.gravity_m_s2},
+        "criterion": protocol.criterion, "n_ticks": tick + 1, "sim_time_s": tick * dt,
+        **provenance(),
+    }
+    log = rec.finish(meta, bodies, {"protocol.toml": protocol.text})
+    meta.update(summarise(log))
+    meta["wall_time_s"] = time.perf_counter() - wall0
+    return log
+
+
+def summarise(log: TrialLog) -> dict[str, float | None]:
+    """Timings worth a column in the run index: first contact, grasp start, hold start (s or None)."""
+    out: dict[str, float | None] = {"t_contact_s": None, "t_grasp_s": None, "t_hold_s": None}
+    truth = log.channels.get("truth")
+    if truth is not None and len(truth) and "ball_gripper" in truth.fields:
+        touching = np.flatnonzero(truth.column("ball_gripper") > 0.5)
+        if touching.size:
+            out["t_contact_s"] = float(truth.time_s[touching[0]])
+    for e in log.events:
+        if e.kind == "phase" and e.detail.get("phase") == "closing" and out["t_grasp_s"] is None:
+            out["t_grasp_s"] = e.time_s
+        if e.kind == "phase" and e.detail.get("phase") == "hold" and out["t_hold_s"] is None:
+            out["t_hold_s"] = e.time_s
+    return out

@@ -1,0 +1,75 @@
+"""A private PyBullet client with the deterministic settings every scooplab scene uses.
+
+One client per plant, DIRECT mode (no GUI), reset between trials by `resetSimulation` and a rebuild, never
+`restoreState` (measured: the rebuild keeps runs bit-identical across processes; see DESIGN.md).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class PhysicsSpec:
+    """Physics settings of a protocol ([physics] table).
+
+    Attributes:
+        timestep_s: physics step, s (1 kHz default: at 240 Hz a ball hitting a pad penetrates ~3 mm).
+        control_timestep_s: controller period, s; an integer multiple of timestep_s.
+        solver_iterations: constraint solver iterations per step.
+        gravity_m_s2: magnitude of gravity along -z.
+    """
+
+    timestep_s: float = 0.001
+    control_timestep_s: float = 0.002
+    solver_iterations: int = 20
+    gravity_m_s2: float = 9.81
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control tick."""
+        return int(round(self.control_timestep_s / self.timestep_s))
+
+
+class Client:
+    """A DIRECT PyBullet client: `client.stepSimulation()` etc. call pybullet with this client's id.
+
+    Like `pybullet_utils.bullet_client.BulletClient`, but each bound function is made once and cached as
+    an attribute: BulletClient builds a new partial on every call (~4 us, a dozen calls per control tick).
+    """
+
+    def __init__(self):
+        import pybullet
+
+        self._pb = pybullet
+        self.id = pybullet.connect(pybullet.DIRECT)
+
+    def __getattr__(self, name: str):
+        attr = getattr(self._pb, name)
+        if callable(attr) and not isinstance(attr, type):
+            attr = functools.partial(attr, physicsClientId=self.id)
+        setattr(self, name, attr)  # later look-ups do not come here
+        return attr
+
+    def disconnect(self) -> None:
+        self._pb.disconnect(physicsClientId=self.id)
+
+
+def connect(spec: PhysicsSpec) -> Client:
+    """A fresh DIRECT client configured deterministically."""
+    client = Client()
+    configure(client, spec)
+    return client
+
+
+def configure(client, spec: PhysicsSpec) -> None:
+    """(Re)apply the deterministic settings after `resetSimulation`."""
+    client.resetSimulation()
+    client.setPhysicsEngineParameter(
+        fixedTimeStep=spec.timestep_s,
+        numSolverIterations=spec.solver_iterations,
+        numSubSteps=0,
+        deterministicOverlappingPairs=1,
+    )
+    client.setGravity(0.0, 0.0, -spec.gravity_m_s2)

@@ -1,0 +1,362 @@
+"""PyBullet plant of paper B: a billiard ball rolling into a two-finger under-actuated tactile gripper.
+
+The mechanism's behaviour lives here, the strategy does not: each finger has three revolute joints, each
+velocity-PI controlled in TORQUE_CONTROL at the physics rate; when a finger is commanded to close, its first
+joint gets a step in target velocity and each further joint starts only once its parent's actuator torque
+exceeds a threshold (latched), as in the paper's Gazebo plugin. A lateral prismatic carriage (position
+controlled, at most 0.85 m/s as in the paper) and a lift carry the hand.
+
+Observation (dict, control rate; gripper frame = world translated by carriage and lift, see
+`scooplab.robots.tactile_gripper`):
+
+| field | unit | meaning |
+|---|---|---|
+| t | s | time since the ball was released |
+| ball_est.x, ball_est.y | m | tracked ball centre, gripper frame, with tracking noise and latency |
+| pad_force[0..5] | N | normal force per pad (left proximal..distal, right ...), delayed by the tactile latency |
+| carriage_y, lift_z | m | actuator positions, world |
+| q[0..5] | rad | finger joint angles, positive closing |
+| tau[0..5] | N m | finger joint actuator torques |
+
+Command (dict): close_left, close_right (0 or 1), carriage_y_target (m, world), lift_z_target (m, above the
+rest height), phase (controller phase code, logged only).
+
+Ground truth (dict): ball.x/y/z (m, world), ball.vx/vy/vz (m/s), gripper.y/z (m, world: palm centre),
+ball_ground (1 if touching the ground), ball_gripper (1 if touching any gripper part), contact_pads (number of
+pads touching).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from scooplab.log.trial_log import Body
+from scooplab.params import Param
+from scooplab.robots import tactile_gripper as G
+from scooplab.sim.physics import PhysicsSpec, configure, connect
+
+# Every physical constant of the scene, stated once with its reasoning. A protocol may override them for
+# all trials ([defaults]) but nothing is set per cell of a table.
+PARAMS: dict[str, Param] = {
+    "ball_speed_m_s": Param(0.8955, "nominal ball speed toward the gripper, m/s (paper: 0.8044, 0.8955, "
+                            "0.9866)", lo=0.0, hi=5.0),
+    "offset_mm": Param(0.0, "lateral offset of the ball's path from the gripper centre line, mm, +y toward "
+                       "the left finger (paper: 13 values over -69..69)", lo=-200.0, hi=200.0),
+    "ball_diameter_m": Param(0.057, "billiard ball diameter, m (paper)", lo=0.01, hi=0.2),
+    "ball_mass_kg": Param(0.17, "billiard ball mass, kg (standard pool ball 156-170 g)", lo=0.01, hi=2.0),
+    "ball_restitution": Param(0.9, "ball coefficient of restitution (phenolic resin); a pair's is the "
+                              "product of both bodies'", lo=0.0, hi=1.0),
+    "ball_friction": Param(0.8, "ball lateral friction; pair value = product (ball-pad 0.8 x 1.0: "
+                           "silicone on resin; ball-ground 0.8 x 0.25 = 0.2: cloth)", lo=0.0, hi=2.0),
+    "ball_rolling_friction": Param(1e-4, "PyBullet rolling friction of the ball; gives about 0.1 m/s^2 "
+                                   "of deceleration on the ground (measured), like a ball on hard cloth",
+                                   lo=0.0, hi=0.1),
+    "ground_friction": Param(0.25, "ground lateral friction (see ball_friction)", lo=0.0, hi=2.0),
+    "pad_friction": Param(1.0, "silicone pad lateral friction", lo=0.0, hi=2.0),
+    "finger_friction": Param(0.5, "rigid phalanx and palm lateral friction (printed plastic)", lo=0.0,
+                             hi=2.0),
+    "finger_restitution": Param(0.5, "rigid phalanx and palm restitution (printed plastic)", lo=0.0, hi=1.0),
+    "pad_stiffness_n_m": Param(2.0e4, "pad contact stiffness, N/m: a 1 m/s ball compresses a ~3 mm "
+                               "silicone pad by about 3 mm", lo=1e2, hi=1e7),
+    "pad_damping_n_s_m": Param(20.0, "pad contact damping, N s/m (silicone is lossy: damping ratio ~0.2)",
+                               lo=0.0, hi=1e4),
+    "phalanx_mass_kg": Param(0.02, "mass of each phalanx, kg (printed link with tendon)", lo=1e-3, hi=1.0),
+    "joint_speed_rad_s": Param(3.5, "closing target velocity of each joint, rad/s: the proximal phalanx "
+                               "sweeps the 60 deg across the mouth in about 0.17 s, the paper's optimum lead",
+                               lo=0.1, hi=100.0),
+    "joint_ramp_s": Param(0.02, "time for a joint's target velocity to ramp up to joint_speed, s (keeps "
+                          "the start-up torque below the sequencing threshold)", lo=0.0, hi=1.0),
+    "joint_torque_max_n_m": Param(0.6, "actuator torque limit per joint, N m (about 10 N at the proximal "
+                                  "pad)", lo=0.0, hi=50.0),
+    "joint_torque_threshold_n_m": Param(0.1, "parent torque above which the next joint starts, N m "
+                                        "(above free-motion torque, below a contact squeeze)", lo=0.0,
+                                        hi=50.0),
+    "carriage_speed_max_m_s": Param(0.85, "lateral carriage speed limit, m/s (paper: up to 0.85)", lo=0.0,
+                                    hi=5.0),
+    "lift_speed_m_s": Param(0.25, "lift speed, m/s", lo=0.0, hi=5.0),
+    "spawn_distance_m": Param(0.45, "initial distance of the ball centre from the palm face, m (leaves "
+                              "> 0.4 s of tracking before contact)", lo=0.05, hi=5.0),
+    "gripper_clearance_m": Param(0.004, "gap between the fingers' underside and the ground, m", lo=0.0,
+                                 hi=0.1),
+    # Noise model: realised per trial from the trial's seed (see the protocol's [noise] table).
+    "ball_speed_scale": Param(1.0, "actual / nominal ball speed (noise model)", lo=0.5, hi=1.5),
+    "ball_spawn_y_m": Param(0.0, "lateral spawn error added to the offset, m (noise model)", lo=-0.05,
+                            hi=0.05),
+    "tracking_sigma_m": Param(0.001, "white noise on each tracked ball position sample, m", lo=0.0,
+                              hi=0.05),
+    "tactile_latency_s": Param(0.002, "delay of the pad signals, s (bumper topic latency)", lo=0.0, hi=0.1),
+    "tracking_latency_s": Param(0.0, "delay of the tracked ball position, s (vision pipeline); the "
+                                "predictor does not compensate it", lo=0.0, hi=0.2),
+}
+
+_PAD_NAMES = tuple(f"pad_{f}{k}" for f in ("l", "r") for k in range(G.N_PHALANGES))
+_PHALANX_NAMES = tuple(f"phalanx_{f}{k}" for f in ("l", "r") for k in range(G.N_PHALANGES))
+
+
+def _fields(prefix: str, n: int) -> tuple[str, ...]:
+    return tuple(f"{prefix}[{i}]" for i in range(n))
+
+
+OBS_FIELDS = (("t", "ball_est.x", "ball_est.y") + _fields("pad_force", 6) + ("carriage_y", "lift_z")
+              + _fields("q", 6) + _fields("tau", 6))
+TRUTH_FIELDS = ("ball.x", "ball.y", "ball.z", "ball.vx", "ball.vy", "ball.vz", "gripper.y", "gripper.z",
+                "ball_ground", "ball_gripper", "contact_pads")
+
+
+class TactileBallPlant:
+    """The paper B scene behind the plant interface: reset / observe / apply / advance / truth."""
+
+    PARAMS = PARAMS
+    obs_fields = OBS_FIELDS
+    truth_fields = TRUTH_FIELDS
+
+    def __init__(self, physics: PhysicsSpec):
+        self.physics = physics
+        self._p = connect(physics)
+
+    # -- lifecycle ---------------------------------------------------------------------------------
+    def reset(self, params: dict[str, Any], random_state: np.random.Generator) -> dict[str, float]:
+        """Rebuild the scene for one trial and release the ball. Returns the first observation."""
+        self.params = P = params
+        self._rng = random_state
+        p = self._p
+        configure(p, self.physics)
+        self.radius = 0.5 * P["ball_diameter_m"]
+        self.t = 0.0
+        self._build_ground(P)
+        self._build_gripper(P)
+        self._build_ball(P)
+        n_lat = int(round(P["tactile_latency_s"] / self.physics.control_timestep_s))
+        self._pad_history = [np.zeros(G.N_PADS)] * (n_lat + 1)
+        n_track = int(round(P["tracking_latency_s"] / self.physics.control_timestep_s))
+        start = (P["spawn_distance_m"] + self.radius, 1e-3 * P["offset_mm"] + P["ball_spawn_y_m"])
+        self._track_history = [start] * (n_track + 1)
+        self._t_active = np.full(6, -1.0)  # time each joint started closing, -1 = not yet
+        self._tau = np.zeros(6)
+        self._close = np.zeros(2, dtype=bool)
+        self._carriage_target = 0.0
+        self._lift_target = 0.0
+        self._read_contacts()
+        return self.observe()
+
+    def close(self) -> None:
+        self._p.disconnect()
+
+    # -- scene construction ------------------------------------------------------------------------
+    def _build_ground(self, P):
+        p = self._p
+        shape = p.createCollisionShape(p.GEOM_PLANE)
+        self.ground = p.createMultiBody(0.0, shape, -1, [0, 0, 0])
+        p.changeDynamics(self.ground, -1, lateralFriction=P["ground_friction"], restitution=0.5)
+
+    def _build_ball(self, P):
+        p = self._p
+        r = self.radius
+        shape = p.createCollisionShape(p.GEOM_SPHERE, radius=r)
+        y0 = 1e-3 * P["offset_mm"] + P["ball_spawn_y_m"]
+        self.ball = p.createMultiBody(P["ball_mass_kg"], shape, -1, [P["spawn_distance_m"] + r, y0, r])
+        # Damping 0 (PyBullet's 0.04 default costs 30 % of the speed in 1 s); rolling resistance instead.
+        p.changeDynamics(self.ball, -1, lateralFriction=P["ball_friction"], restitution=P["ball_restitution"],
+                         rollingFriction=P["ball_rolling_friction"], linearDamping=0.0, angularDamping=0.0)
+        v = P["ball_speed_m_s"] * P["ball_speed_scale"]
+        # Rolling without slipping along -x: omega_y = -v / r.
+        p.resetBaseVelocity(self.ball, [-v, 0.0, 0.0], [0.0, -v / r, 0.0])
+
+    def _build_gripper(self, P):
+        """One multibody: fixed anchor -> carriage (prismatic y) -> lift (prismatic z) -> palm, fingers."""
+        p = self._p
+        z0 = G.FINGER_HEIGHT_M / 2 + P["gripper_clearance_m"]
+        self.rest_z = z0
+        half = [s / 2 for s in G.PALM_SIZE_M]
+        box = lambda hx, hy, hz: p.createCollisionShape(p.GEOM_BOX, halfExtents=[hx, hy, hz])  # noqa: E731
+        masses, shapes, pos, orn, inertial, parents, jtypes, axes = [], [], [], [], [], [], [], []
+
+        def link(mass, shape, position, parent, jtype, axis, yaw=0.0, com=(0, 0, 0)):
+            masses.append(mass)
+            shapes.append(shape)
+            pos.append(list(position))
+            orn.append(p.getQuaternionFromEuler([0, 0, yaw]))
+            inertial.append(list(com))
+            parents.append(parent)
+            jtypes.append(jtype)
+            axes.append(list(axis))
+            return len(masses)  # link index + 1, i.e. the parent index for its children
+
+        carriage = link(1.0, -1, (0, 0, 0), 0, p.JOINT_PRISMATIC, (0, 1, 0))
+        lift = link(1.0, -1, (0, 0, 0), carriage, p.JOINT_PRISMATIC, (0, 0, 1))
+        palm = link(0.2, box(*half), (-half[0], 0, 0), lift, p.JOINT_FIXED, (0, 0, 1))
+        self._phalanx_links, self._pad_links, self._joint_links = [], [], []
+        m = P["phalanx_mass_kg"]
+        for finger in G.FINGERS:
+            s = G.finger_sign(finger)
+            parent = palm  # the palm's link frame is at its centre, half its depth behind the face
+            position = np.array([G.PIVOT_X_M + half[0], s * G.PIVOT_Y_M, 0.0])
+            yaw = s * G.SPLAY_OPEN_RAD
+            for length in G.PHALANX_LENGTHS_M:
+                # Link frame at the pivot, x along the phalanx; shape and centre of mass mid-length.
+                # (PyBullet 3.2.7: a child's position is relative to its parent's link frame, and a
+                # collision shape sits at its link frame unless given its own frame offset.)
+                shape = p.createCollisionShape(
+                    p.GEOM_BOX, halfExtents=[length / 2, G.FINGER_THICKNESS_M / 2, G.FINGER_HEIGHT_M / 2],
+                    collisionFramePosition=[length / 2, 0, 0])
+                idx = link(m, shape, position, parent, p.JOINT_REVOLUTE, (0, 0, -s), yaw=yaw,
+                           com=(length / 2, 0, 0))
+                self._joint_links.append(idx - 1)
+                self._phalanx_links.append(idx - 1)
+                pad_len = G.PAD_LENGTH_FRACTION * length
+                pad_shape = box(pad_len / 2, G.PAD_THICKNESS_M / 2, G.PAD_HEIGHT_M / 2)
+                off = -s * 0.5 * (G.FINGER_THICKNESS_M + G.PAD_THICKNESS_M)
+                pad = link(0.002, pad_shape, (length / 2, off, 0.0), idx, p.JOINT_FIXED, (0, 0, 1))
+                self._pad_links.append(pad - 1)
+                parent, position, yaw = idx, np.array([length, 0.0, 0.0]), 0.0
+        n = len(masses)
+        self.gripper = p.createMultiBody(
+            baseMass=0.0, baseCollisionShapeIndex=-1, basePosition=[0, 0, z0],
+            linkMasses=masses, linkCollisionShapeIndices=shapes, linkVisualShapeIndices=[-1] * n,
+            linkPositions=pos, linkOrientations=orn, linkInertialFramePositions=inertial,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * n, linkParentIndices=parents,
+            linkJointTypes=jtypes, linkJointAxis=axes,
+        )
+        self._carriage_joint, self._lift_joint = carriage - 1, lift - 1
+        self._palm_link = palm - 1
+        g = self.gripper
+        for j in self._joint_links:
+            p.changeDynamics(g, j, lateralFriction=P["finger_friction"], restitution=P["finger_restitution"],
+                             jointLowerLimit=G.JOINT_RANGE_RAD[0], jointUpperLimit=G.JOINT_RANGE_RAD[1],
+                             linearDamping=0.0, angularDamping=0.0)
+        p.changeDynamics(g, self._palm_link, lateralFriction=P["finger_friction"],
+                         restitution=P["finger_restitution"])
+        for j in self._pad_links:
+            p.changeDynamics(g, j, lateralFriction=P["pad_friction"], contactStiffness=P["pad_stiffness_n_m"],
+                             contactDamping=P["pad_damping_n_s_m"])
+        for j in range(n):  # no collisions within the hand
+            for k in range(j + 1, n):
+                p.setCollisionFilterPair(g, g, j, k, 0)
+
+    # -- plant interface ---------------------------------------------------------------------------
+    def observe(self) -> dict[str, float]:
+        """The controller's view: tracked ball, delayed pad forces, encoder kinematics, actuator states."""
+        P = self.params
+        bx, by = self._track_history[0]
+        cy, cz = self._carriage_y, self._lift_z
+        noise = self._rng.normal(0.0, P["tracking_sigma_m"], 2) if P["tracking_sigma_m"] > 0 else (0, 0)
+        forces = self._pad_history[0]
+        obs = {"t": self.t, "ball_est.x": bx + float(noise[0]), "ball_est.y": by - cy + float(noise[1])}
+        for i in range(6):
+            obs[f"pad_force[{i}]"] = float(forces[i])
+        obs["carriage_y"] = cy
+        obs["lift_z"] = cz
+        for i in range(6):
+            obs[f"q[{i}]"] = self._q[i]
+        for i in range(6):
+            obs[f"tau[{i}]"] = float(self._tau[i])
+        return obs
+
+    def apply(self, cmd: dict[str, float]) -> None:
+        """Latch the controller's command until the next control tick."""
+        self._close[0] = cmd["close_left"] > 0.5
+        self._close[1] = cmd["close_right"] > 0.5
+        self._carriage_target = float(cmd["carriage_y_target"])
+        self._lift_target = float(cmd["lift_z_target"])
+
+    def advance(self) -> None:
+        """One control tick: the finger sequencing, then `substeps` physics steps.
+
+        Each joint is a velocity servo with a torque limit (PyBullet's VELOCITY_CONTROL motor, solved
+        implicitly: the stiff-gain limit of the paper's velocity PI, and stable at any gain). Its target
+        ramps to `joint_speed_rad_s` over `joint_ramp_s` so the start-up torque stays below the sequencing
+        threshold; a joint's child starts once the joint's actuator torque exceeds the threshold, i.e.
+        once it meets the ball or its limit. Sequencing runs at the control rate.
+        """
+        p, P = self._p, self.params
+        g = self.gripper
+        thr = P["joint_torque_threshold_n_m"]
+        for f in range(2):
+            i = 3 * f
+            if self._close[f] and self._t_active[i] < 0:
+                self._t_active[i] = self.t
+            for k in (i + 1, i + 2):
+                if self._t_active[k] < 0 <= self._t_active[k - 1] and abs(self._tau[k - 1]) > thr:
+                    self._t_active[k] = self.t
+        since = np.where(self._t_active >= 0, self.t - self._t_active, -1.0)
+        ramp = np.clip(since / max(P["joint_ramp_s"], 1e-9), 0.0, 1.0)
+        target = np.where(since >= 0, P["joint_speed_rad_s"] * ramp, 0.0)
+        p.setJointMotorControlArray(g, self._joint_links, p.VELOCITY_CONTROL, targetVelocities=target.tolist(),
+                                    forces=[P["joint_torque_max_n_m"]] * 6)
+        p.setJointMotorControl2(g, self._carriage_joint, p.POSITION_CONTROL,
+                                targetPosition=self._carriage_target, force=200.0, positionGain=0.2,
+                                maxVelocity=P["carriage_speed_max_m_s"])
+        p.setJointMotorControl2(g, self._lift_joint, p.POSITION_CONTROL, targetPosition=self._lift_target,
+                                force=200.0, positionGain=0.2, maxVelocity=P["lift_speed_m_s"])
+        for _ in range(self.physics.substeps):
+            p.stepSimulation()
+        self.t += self.physics.control_timestep_s
+        self._read_contacts()
+
+    def _read_contacts(self) -> None:
+        p = self._p
+        states = p.getJointStates(self.gripper, [self._carriage_joint, self._lift_joint] + self._joint_links)
+        self._carriage_y = states[0][0]
+        self._lift_z = states[1][0]
+        self._q = [s[0] for s in states[2:]]
+        self._tau = np.array([s[3] for s in states[2:]])
+        forces = np.zeros(G.N_PADS)
+        touching = False
+        pad_index = {link: i for i, link in enumerate(self._pad_links)}
+        for c in p.getContactPoints(self.ball, self.gripper):
+            touching = True
+            i = pad_index.get(c[4])
+            if i is not None and c[8] <= 0.0:
+                forces[i] += c[9]
+        self._ball_gripper = touching
+        self._contact_pads = int(np.count_nonzero(forces > 0))
+        self._ball_ground = bool(p.getContactPoints(self.ball, self.ground))
+        self._pad_history = self._pad_history[1:] + [forces]
+        (bx, by, _), _ = p.getBasePositionAndOrientation(self.ball)
+        self._track_history = self._track_history[1:] + [(bx, by)]
+
+    def truth(self) -> dict[str, float]:
+        """Simulator ground truth for the judge and the log."""
+        p = self._p
+        (x, y, z), _ = p.getBasePositionAndOrientation(self.ball)
+        (vx, vy, vz), _ = p.getBaseVelocity(self.ball)
+        return {"ball.x": x, "ball.y": y, "ball.z": z, "ball.vx": vx, "ball.vy": vy, "ball.vz": vz,
+                "gripper.y": self._carriage_y, "gripper.z": self.rest_z + self._lift_z,
+                "ball_ground": float(self._ball_ground), "ball_gripper": float(self._ball_gripper),
+                "contact_pads": float(self._contact_pads)}
+
+    # -- drawing -----------------------------------------------------------------------------------
+    def bodies(self) -> list[Body]:
+        """Primitives to draw; poses come from `poses()` in the same order."""
+        half = G.PALM_SIZE_M
+        out = [Body("ball", "sphere", (self.radius,), (0.95, 0.85, 0.1, 1.0)),
+               Body("palm", "box", tuple(half), (0.4, 0.4, 0.45, 1.0))]
+        for name, length in zip(_PHALANX_NAMES, G.PHALANX_LENGTHS_M * 2, strict=True):
+            out.append(Body(name, "box", (length, G.FINGER_THICKNESS_M, G.FINGER_HEIGHT_M),
+                            (0.55, 0.55, 0.6, 1.0)))
+        for name, length in zip(_PAD_NAMES, G.PHALANX_LENGTHS_M * 2, strict=True):
+            out.append(Body(name, "box", (G.PAD_LENGTH_FRACTION * length, G.PAD_THICKNESS_M, G.PAD_HEIGHT_M),
+                            (0.9, 0.3, 0.3, 1.0)))
+        return out
+
+    def poses(self) -> list[float]:
+        """World poses (px, py, pz, qx, qy, qz, qw) of `bodies()`, flattened."""
+        p = self._p
+        pos, orn = p.getBasePositionAndOrientation(self.ball)
+        out = list(pos) + list(orn)
+        links = [self._palm_link] + self._phalanx_links + self._pad_links
+        for st in p.getLinkStates(self.gripper, links):
+            out += list(st[0]) + list(st[1])  # centre-of-mass frame: the shapes are centred there
+        return out
+
+    def diverged(self) -> str | None:
+        """A reason when the physics blew up (NaN, the ball flying off), else None."""
+        (x, y, z), _ = self._p.getBasePositionAndOrientation(self.ball)
+        if not all(math.isfinite(v) for v in (x, y, z)):
+            return "physics diverged: ball position is not finite"
+        if abs(x) > 5.0 or abs(y) > 5.0 or z > 2.0 or z < -0.1:
+            return f"physics diverged: ball at ({x:.2f}, {y:.2f}, {z:.2f}) m"
+        return None

@@ -1,0 +1,128 @@
+"""Protocol loading, validation errors (file, key, line, expectation) and expansion into trials."""
+
+from __future__ import annotations
+
+import pytest
+
+from scooplab.protocol import ProtocolError, load, loads, trial_seed
+
+GOOD = """
+[protocol]
+name = "t"
+paper = "B"
+scene = "tactile_ball"
+seed = 3
+[noise]
+ball_speed_scale = { normal = [1.0, 0.01] }
+[[conditions]]
+controller = "predictive"
+lead_time_s = [0.30, 0.17, 0.04]
+offset_mm = [0.0, 11.5]
+repetitions = 4
+[[conditions]]
+controller = "reactive"
+offset_mm = [0.0, 11.5]
+repetitions = 2
+"""
+
+
+def test_expansion_counts_and_ids():
+    p = loads(GOOD.encode())
+    specs = p.trials()
+    assert len(specs) == 3 * 2 * 4 + 2 * 2
+    ids = [s.trial_id for s in specs]
+    assert len(set(ids)) == len(ids)
+    assert "predictive__lead_time_s=0.17__offset_mm=11.5__r003" in ids
+    assert len(p.trials(reps=1)) == 3 * 2 + 2
+
+
+def test_params_merge_defaults_and_condition():
+    p = loads(GOOD.encode())
+    spec = next(s for s in p.trials() if s.controller == "predictive")
+    assert spec.params["lead_time_s"] == 0.30
+    assert spec.params["ball_diameter_m"] == 0.057      # scene default
+    assert spec.params["hold_s"] == 0.3                 # criterion default
+    assert "finger_delay_s" not in spec.params          # the other controller's parameter
+
+
+def test_seed_depends_on_identity_not_order():
+    p = loads(GOOD.encode())
+    by_id = {s.trial_id: s.seed for s in p.trials()}
+    reordered = GOOD.replace('controller = "reactive"\noffset_mm = [0.0, 11.5]',
+                             'controller = "reactive"\noffset_mm = [11.5, 0.0]')
+    q = loads(reordered.encode())
+    assert {s.trial_id: s.seed for s in q.trials()} == by_id
+    assert trial_seed(3, "a") != trial_seed(3, "b") != trial_seed(4, "a")
+    assert len(set(by_id.values())) == len(by_id)
+
+
+def test_noise_draws_are_reproducible_and_clipped():
+    import numpy as np
+
+    p = loads(GOOD.replace("[1.0, 0.01]", "[1.0, 5.0]").encode())
+    draws = [p.draw_noise(np.random.default_rng(i))["ball_speed_scale"] for i in range(200)]
+    assert min(draws) >= 0.5 and max(draws) <= 1.5  # the parameter's declared range
+    assert p.draw_noise(np.random.default_rng(1)) == p.draw_noise(np.random.default_rng(1))
+
+
+@pytest.mark.parametrize("change, key, expect, line", [
+    (("seed = 3", "seed = -1"), "protocol.seed", "integer", 6),
+    (("offset_mm = [0.0, 11.5]\nrepetitions = 4", "offset_mm = [0.0, 1000.0]\nrepetitions = 4"),
+     "conditions.offset_mm", "<= 200", 12),
+    (("lead_time_s = [0.30, 0.17, 0.04]", "lead_time = [0.30]"), "conditions.lead_time", "did you mean", 11),
+    (('controller = "reactive"', 'controller = "psychic"'), "conditions.controller", "predictive", 15),
+    (('scene = "tactile_ball"', 'scene = "moon"'), "protocol.scene", "tactile_ball", 5),
+    (("repetitions = 2", 'repetitions = "2"'), "conditions.repetitions", "integer", 17),
+    (("{ normal = [1.0, 0.01] }", "{ gamma = [1.0] }"), "noise.ball_speed_scale", "normal", 8),
+    (('lead_time_s = [0.30, 0.17, 0.04]', 'lead_time_s = []'), "conditions.lead_time_s", "non-empty", 11),
+    (('name = "t"', 'name = "../../etc"'), "protocol.name", "letters", 3),
+])
+def test_errors_name_file_key_line_and_expectation(write_protocol, change, key, expect, line):
+    path = write_protocol(GOOD.replace(*change))
+    with pytest.raises(ProtocolError) as info:
+        load(path)
+    e = info.value
+    assert e.key == key
+    assert e.line == line
+    assert expect in str(e)
+    assert str(e).startswith(f"{path}:{line}: {key}: ")
+    assert "\n" not in str(e)
+
+
+def test_syntax_error_has_line(write_protocol):
+    path = write_protocol(GOOD.replace("seed = 3", "seed = = 3"))
+    with pytest.raises(ProtocolError) as info:
+        load(path)
+    assert info.value.line == 6 and "TOML syntax error" in str(info.value)
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("", "missing the [protocol] table"),
+    (GOOD.replace("[[conditions]]", "[[nothing]]", 1), "unknown table"),
+    (GOOD + "\n[physics]\ntimestep_s = 0.001\ncontrol_timestep_s = 0.0015\n", "whole multiple"),
+    (GOOD + '[[conditions]]\ncontroller = "reactive"\noffset_mm = 0.0\n', "appears twice"),
+    (GOOD.replace("repetitions = 4", "repetitions = 100000\nball_speed_m_s = [" + "1.0," * 30 + "1.0]"),
+     "more than"),
+])
+def test_bad_protocols(text, fragment):
+    with pytest.raises(ProtocolError) as info:
+        loads(text.encode(), "x.toml")
+    assert fragment in str(info.value)
+
+
+def test_missing_file_and_binary(tmp_path):
+    with pytest.raises(ProtocolError, match="cannot read"):
+        load(tmp_path / "absent.toml")
+    bad = tmp_path / "bin.toml"
+    bad.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(ProtocolError, match="UTF-8"):
+        load(bad)
+
+
+def test_shipped_protocols_are_valid():
+    from scooplab.cli import embedded_protocol
+
+    counts = {name: len(load(embedded_protocol(name)).trials())
+              for name in ("tactile/table1.toml", "tactile/fig3.toml", "tactile/quick.toml")}
+    assert counts["tactile/table1.toml"] == 13 * 3 * 4 * 100
+    assert counts["tactile/quick.toml"] < 1000
