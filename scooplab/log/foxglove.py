@@ -99,9 +99,7 @@ SCENE_UPDATE_SCHEMA = json.dumps(
                 id={"type": "string"},
                 lifetime=_DURATION,
                 frame_locked={"type": "boolean"},
-                metadata=_array(
-                    _obj("foxglove.KeyValuePair", key={"type": "string"}, value={"type": "string"})
-                ),
+                metadata=_array(_obj("foxglove.KeyValuePair", key={"type": "string"}, value={"type": "string"})),
                 arrows=_ANY_OBJECTS,
                 cubes=_array(_obj("foxglove.CubePrimitive", pose=_POSE, size=_VEC3, color=_COLOR)),
                 spheres=_array(_obj("foxglove.SpherePrimitive", pose=_POSE, size=_VEC3, color=_COLOR)),
@@ -238,9 +236,7 @@ def _entity(body: Body) -> dict | None:
         d = 2.0 * size[0]
         prims["spheres"].append({"pose": pose, "size": {"x": d, "y": d, "z": d}, "color": color})
     elif body.shape == "box" and len(size) >= 3:
-        prims["cubes"].append(
-            {"pose": pose, "size": {"x": size[0], "y": size[1], "z": size[2]}, "color": color}
-        )
+        prims["cubes"].append({"pose": pose, "size": {"x": size[0], "y": size[1], "z": size[2]}, "color": color})
     elif body.shape == "cylinder" and len(size) >= 2:
         d = 2.0 * size[0]
         prims["cylinders"].append(
@@ -271,9 +267,7 @@ def _entity(body: Body) -> dict | None:
     }
 
 
-def scene_payloads(
-    posed: list[tuple[Body, list[int]]], log_time_ns: np.ndarray
-) -> tuple[np.ndarray, list[bytes]]:
+def scene_payloads(posed: list[tuple[Body, list[int]]], log_time_ns: np.ndarray) -> tuple[np.ndarray, list[bytes]]:
     """SceneUpdate payloads, one every `SCENE_PERIOD_S` at the given candidate times.
 
     Args:
@@ -293,9 +287,7 @@ def scene_payloads(
     # would cost ~100 us each for many bodies).
     sentinel = '{"sec":-1,"nsec":-1}'
     msg = {"deletions": [], "entities": [{"timestamp": {"sec": -1, "nsec": -1}, **e} for e in entities]}
-    template = (
-        json.dumps(msg, separators=(",", ":")).replace("%", "%%").replace(sentinel, '{"sec":%d,"nsec":%d}')
-    )
+    template = json.dumps(msg, separators=(",", ":")).replace("%", "%%").replace(sentinel, '{"sec":%d,"nsec":%d}')
     n = len(entities)
     out = [(template % ((ns // 1_000_000_000, ns % 1_000_000_000) * n)).encode() for ns in chosen.tolist()]
     return chosen, out

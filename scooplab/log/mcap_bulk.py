@@ -159,16 +159,12 @@ def cdr_stream(channel_id: int, sequence: np.ndarray, log_time: np.ndarray, *blo
     rec = cdr_message_dtype(sum(1 if b.ndim == 1 else b.shape[1] for b in blocks)).itemsize
 
     def write(out: np.ndarray, first: int, stop: int) -> None:
-        cdr_messages(
-            channel_id, sequence[first:stop], log_time[first:stop], *(b[first:stop] for b in blocks), out=out
-        )
+        cdr_messages(channel_id, sequence[first:stop], log_time[first:stop], *(b[first:stop] for b in blocks), out=out)
 
     return Stream(channel_id, log_time, np.arange(1, n + 1, dtype=np.int64) * rec, write)
 
 
-def variable_stream(
-    channel_id: int, sequence: list[int], log_time: list[int], payloads: list[bytes]
-) -> Stream:
+def variable_stream(channel_id: int, sequence: list[int], log_time: list[int], payloads: list[bytes]) -> Stream:
     """A `Stream` of records with arbitrary payloads (JSON events, transforms): per-message Python.
 
     The caller gives the messages in log-time order; these channels hold a few hundred messages at
@@ -244,14 +240,10 @@ def plan_chunks(streams: list[Stream], limit: int) -> list[ChunkPlan]:
 
 def chunk_size(plan: ChunkPlan) -> int:
     """Uncompressed size of the chunk's data in bytes."""
-    return sum(
-        int(s.ends[stop - 1]) - (int(s.ends[first - 1]) if first else 0) for s, first, stop in plan.parts
-    )
+    return sum(int(s.ends[stop - 1]) - (int(s.ends[first - 1]) if first else 0) for s, first, stop in plan.parts)
 
 
-def chunk_payload(
-    plan: ChunkPlan, out: np.ndarray | None = None
-) -> tuple[np.ndarray, list[tuple[int, bytes]]]:
+def chunk_payload(plan: ChunkPlan, out: np.ndarray | None = None) -> tuple[np.ndarray, list[tuple[int, bytes]]]:
     """The uncompressed chunk data and its MessageIndex records, one per channel present.
 
     Args:
@@ -406,12 +398,47 @@ def is_cdr_le(encap: np.ndarray) -> bool:
 
 
 _local = threading.local()
+_CRC32_POLY = 0xEDB88320  # CRC-32 (zlib, MCAP) polynomial, reflected
 
 
-def _compress_job(compression: str, level: int) -> Callable[[np.ndarray], tuple[int, Buffer]]:
-    """A function chunk data -> (uncompressed CRC-32, compressed bytes); safe to run in threads."""
+def _multmodp(a: int, b: int) -> int:
+    """a(x) * b(x) modulo the CRC-32 polynomial, reflected bit order (zlib's multmodp)."""
+    if a == 0:
+        return 0
+    m, p = 1 << 31, 0
+    while True:
+        if a & m:
+            p ^= b
+            if a & (m - 1) == 0:
+                return p
+        m >>= 1
+        b = (b >> 1) ^ _CRC32_POLY if b & 1 else b >> 1
 
-    def job(data: np.ndarray) -> tuple[int, Buffer]:
+
+_X2N = [1 << 30]  # x^(2^n) mod p for n = 0..31, starting from x^1
+for _ in range(31):
+    _X2N.append(_multmodp(_X2N[-1], _X2N[-1]))
+
+
+def crc32_combine(crc1: int, crc2: int, len2: int) -> int:
+    """CRC-32 of A + B from crc32(A), crc32(B) and len(B) in bytes, as zlib's crc32_combine.
+
+    ~50 us in Python whatever the lengths, against ~1 ms per MB for running crc32 over B again:
+    the data section CRC reuses the chunk CRCs computed (in parallel) with the compression.
+    """
+    p, k = 1 << 31, 3  # x^0; k = 3: len2 counts bytes, i.e. 2^3 bits
+    while len2:
+        if len2 & 1:
+            p = _multmodp(_X2N[k & 31], p)
+        len2 >>= 1
+        k += 1
+    return _multmodp(p, crc1) ^ crc2
+
+
+def _compress_job(compression: str, level: int) -> Callable[[np.ndarray], tuple[int, Buffer, int]]:
+    """A function chunk data -> (CRC-32 of data, compressed data, its CRC-32); runs in threads."""
+
+    def job(data: np.ndarray) -> tuple[int, Buffer, int]:
         # zlib.crc32 and both compressors release the GIL on large buffers, so chunks overlap.
         crc = zlib.crc32(data)
         if compression == "zstd":
@@ -419,12 +446,14 @@ def _compress_job(compression: str, level: int) -> Callable[[np.ndarray], tuple[
             cache = _local.__dict__.setdefault("zstd", {})
             if level not in cache:
                 cache[level] = zstandard.ZstdCompressor(level=level)
-            return crc, cache[level].compress(data)
-        if compression == "lz4":
+            packed = cache[level].compress(data)
+        elif compression == "lz4":
             import lz4.frame  # optional dependency: only needed if asked for
 
-            return crc, lz4.frame.compress(data, compression_level=level)
-        return crc, data
+            packed = lz4.frame.compress(data, compression_level=level)
+        else:
+            return crc, data, crc
+        return crc, packed, zlib.crc32(packed)
 
     return job
 
@@ -491,10 +520,12 @@ class McapAssembler:
         self._put(MAGIC)
         self._record(Header(profile=profile, library=library))
 
-    def _put(self, data: Buffer) -> None:
+    def _put(self, data: Buffer, crc: int | None = None) -> None:
+        """Append a part; `crc` (its CRC-32, if already known) saves a pass over big parts."""
+        n = memoryview(data).nbytes
         self.parts.append(data)
-        self._crc = zlib.crc32(data, self._crc)
-        self.offset += memoryview(data).nbytes
+        self._crc = zlib.crc32(data, self._crc) if crc is None else crc32_combine(self._crc, crc, n)
+        self.offset += n
 
     def _record(self, record: McapRecord) -> int:
         """Serialise one record with its mcap.records class; returns its length in bytes."""
@@ -542,18 +573,16 @@ class McapAssembler:
             # much as building the records themselves.
             scratch = _scratch(sum(sizes))
             cuts = np.cumsum([0, *sizes]).tolist()
-            payloads = [
-                chunk_payload(p, scratch[a:b]) for p, a, b in zip(plans, cuts, cuts[1:], strict=False)
-            ]
+            payloads = [chunk_payload(p, scratch[a:b]) for p, a, b in zip(plans, cuts, cuts[1:], strict=False)]
         else:
             payloads = [chunk_payload(p) for p in plans]
         job = _compress_job(compression, level)
         pool = _thread_pool() if len(payloads) > 1 and compression else None
         datas = [d for d, _ in payloads]
         done = list(pool.map(job, datas)) if pool else [job(d) for d in datas]
-        for plan, (data, indexes), (crc, packed) in zip(plans, payloads, done, strict=True):
+        for plan, (data, indexes), (crc, packed, packed_crc) in zip(plans, payloads, done, strict=True):
             start = self.offset
-            length = self._chunk(plan, crc, len(data), compression, packed)
+            length = self._chunk(plan, crc, len(data), compression, packed, packed_crc)
             index_offsets, index_start = {}, self.offset
             for channel_id, record in indexes:
                 index_offsets[channel_id] = self.offset
@@ -580,7 +609,7 @@ class McapAssembler:
             self.stats.message_start_time = min(int(s.log_time[0]) for s in nonempty)
             self.stats.message_end_time = max(int(s.log_time[-1]) for s in nonempty)
 
-    def _chunk(self, plan: ChunkPlan, crc: int, size: int, compression: str, packed: Buffer) -> int:
+    def _chunk(self, plan: ChunkPlan, crc: int, size: int, compression: str, packed: Buffer, packed_crc: int) -> int:
         """Write a Chunk record; returns its length in bytes.
 
         The fields are those of `mcap.records.Chunk.write`, but the prefix is packed here and the
@@ -592,7 +621,7 @@ class McapAssembler:
         body = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + n
         head = struct.pack("<BQQQQII", OP_CHUNK, body, plan.start_time, plan.end_time, size, crc, len(name))
         self._put(head + name + struct.pack("<Q", n))
-        self._put(packed)
+        self._put(packed, packed_crc)
         return RECORD_PREFIX + body
 
     def add_metadata(self, name: str, metadata: dict[str, str]) -> None:
@@ -602,9 +631,7 @@ class McapAssembler:
 
     def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int = 0) -> None:
         start = self.offset
-        attachment = Attachment(
-            create_time=log_time, log_time=log_time, name=name, media_type=media_type, data=data
-        )
+        attachment = Attachment(create_time=log_time, log_time=log_time, name=name, media_type=media_type, data=data)
         length = self._record(attachment)
         self.attachment_indexes.append(
             AttachmentIndex(
@@ -640,9 +667,7 @@ class McapAssembler:
                 group_start = builder.count
                 for r in records:
                     r.write(builder)
-                offsets.append(
-                    SummaryOffset(opcode, summary_start + group_start, builder.count - group_start)
-                )
+                offsets.append(SummaryOffset(opcode, summary_start + group_start, builder.count - group_start))
         summary_offset_start = summary_start + builder.count
         for o in offsets:
             o.write(builder)
@@ -651,8 +676,6 @@ class McapAssembler:
         crc = zlib.crc32(summary)
         crc = zlib.crc32(struct.pack("<BQQQ", OP_FOOTER, 20, summary_start, summary_offset_start), crc)
         self._put(summary)
-        self._record(
-            Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc)
-        )
+        self._record(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc))
         self._put(MAGIC)
         return self.parts

@@ -31,7 +31,7 @@ import struct
 import threading
 import zlib
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -60,6 +60,9 @@ from .trial_log import Channel as LogChannel
 
 TRIAL_METADATA = "scooplab.trial"
 GEOMETRY_METADATA = "scooplab.geometry"
+# MCAP Metadata records carry no CRC, and read_meta reads nothing else that could vouch for them, so
+# the trial map carries its own: CRC-32 of its other items, checked by every reader.
+META_CRC_KEY = "scooplab.crc32"
 EVENTS_TOPIC, TF_TOPIC, SCENE_TOPIC = "/events", "/tf", "/scene"
 RESERVED_CHANNELS = frozenset({"events", "tf", "scene"})  # their topics are taken
 TIME_FIELD = "time_s"
@@ -215,22 +218,19 @@ def encode_trial(
             evs = [log.events[i] for i in order]
             times = _log_times(path, "events", np.array([float(e.time_s) for e in evs]))
             payloads = [
-                _dumps(
-                    {"tick": int(e.tick), "time_s": float(e.time_s), "kind": str(e.kind), "detail": e.detail}
-                )
+                _dumps({"tick": int(e.tick), "time_s": float(e.time_s), "kind": str(e.kind), "detail": e.detail})
                 for e in evs
             ]
             streams.append(mb.variable_stream(cid, order, times.tolist(), [p.encode() for p in payloads]))
         streams += _view_streams(asm, log)
         asm.add_streams(streams, compression=compression, level=level, chunk_bytes=chunk_bytes)
         for key in log.meta:
-            if not isinstance(key, str):
-                raise LogError(path, f"meta key {key!r} is not a string")
-        asm.add_metadata(TRIAL_METADATA, {k: _dumps(v) for k, v in log.meta.items()})
-        bodies = [
-            {"name": b.name, "shape": b.shape, "size": list(b.size), "rgba": list(b.rgba)}
-            for b in log.geometry
-        ]
+            if not isinstance(key, str) or key == META_CRC_KEY:
+                raise LogError(path, f"meta key {key!r} is not a string, or is reserved")
+        meta = {k: _dumps(v) for k, v in log.meta.items()}
+        meta[META_CRC_KEY] = str(_map_crc(meta))
+        asm.add_metadata(TRIAL_METADATA, meta)
+        bodies = [{"name": b.name, "shape": b.shape, "size": list(b.size), "rgba": list(b.rgba)} for b in log.geometry]
         asm.add_metadata(GEOMETRY_METADATA, {"bodies": _dumps(bodies)})
         for name, data in log.attachments.items():
             media = "application/toml" if name.lower().endswith(".toml") else "application/octet-stream"
@@ -297,7 +297,8 @@ def write_trial(path: Path | str, log: TrialLog, **options: Any) -> int:
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException as e:
-        tmp.unlink(missing_ok=True)
+        with suppress(OSError):
+            tmp.unlink(missing_ok=True)
         if isinstance(e, OSError):
             raise LogError(path, f"cannot write: {e.strerror or e}") from e
         raise
@@ -436,11 +437,7 @@ class _Scan:
 
     def add_run(self, run: mb.MessageRun, decode: bool) -> None:
         ids = run.channel_ids()
-        groups = (
-            [(int(ids[0]), slice(None))]
-            if (ids == ids[0]).all()
-            else [(int(c), ids == c) for c in np.unique(ids)]
-        )
+        groups = [(int(ids[0]), slice(None))] if (ids == ids[0]).all() else [(int(c), ids == c) for c in np.unique(ids)]
         for cid, sel in groups:
             info = self.infos.get(cid)
             if info is None:
@@ -477,7 +474,7 @@ def _inflate(chunk: Chunk) -> bytes:
     elif chunk.compression == "lz4":
         import lz4.frame  # optional dependency: only files written with lz4 need it
 
-        data = lz4.frame.decompress(chunk.data)
+        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=size)
     elif chunk.compression == "":
         data = chunk.data
     else:
@@ -543,10 +540,18 @@ def _scan(buf: bytes, end: int, summary: Summary | None, decode: bool) -> _Scan:
     raise _Corrupt("no DataEnd record: the data section is incomplete")
 
 
+def _map_crc(items: dict[str, str]) -> int:
+    return zlib.crc32("\0".join(f"{k}\0{v}" for k, v in items.items()).encode())
+
+
 def _decode_meta(path: Path | str, metadata: dict[str, dict[str, str]]) -> dict[str, Any]:
     if TRIAL_METADATA not in metadata:
         raise LogError(path, f"not a scooplab trial log (no {TRIAL_METADATA!r} metadata)")
-    return {k: json.loads(v) for k, v in metadata[TRIAL_METADATA].items()}
+    items = dict(metadata[TRIAL_METADATA])
+    crc = items.pop(META_CRC_KEY, None)
+    if crc is not None and crc != str(_map_crc(items)):
+        raise _Corrupt("trial metadata CRC mismatch")
+    return {k: json.loads(v) for k, v in items.items()}
 
 
 def _load(path: Path | str) -> tuple[bytes, _Scan, Summary | None]:
@@ -588,9 +593,7 @@ def _build(path: Path | str, scan: _Scan) -> TrialLog:
     evs = []
     for _, payload in sorted(events, key=lambda e: e[0]):
         d = json.loads(payload)
-        evs.append(
-            Event(tick=int(d["tick"]), time_s=float(d["time_s"]), kind=str(d["kind"]), detail=d["detail"])
-        )
+        evs.append(Event(tick=int(d["tick"]), time_s=float(d["time_s"]), kind=str(d["kind"]), detail=d["detail"]))
     return TrialLog(meta=meta, channels=channels, events=evs, geometry=geometry, attachments=scan.attachments)
 
 
