@@ -486,7 +486,7 @@ def _inflate(chunk: Chunk) -> bytes:
     return data
 
 
-def _scan(buf: bytes, end: int, summary: Summary | None, decode: bool) -> _Scan:
+def _scan(buf: bytes, end: int, summary: Summary | None, decode: bool, crc_checked_at: int = -1) -> _Scan:
     """Walk the data section `buf[8:end]` to its DataEnd, checking every CRC on the way.
 
     Args:
@@ -495,6 +495,7 @@ def _scan(buf: bytes, end: int, summary: Summary | None, decode: bool) -> _Scan:
         summary: if given, its channels are known up front (files whose channel records are
             only in the summary stay readable).
         decode: decompress chunks and decode messages (False: only metadata and attachments).
+        crc_checked_at: offset of a DataEnd record whose CRC `_check_data_crc` already verified.
     """
     scan = _Scan()
     for ch in summary.channels.values() if summary else ():
@@ -509,7 +510,7 @@ def _scan(buf: bytes, end: int, summary: Summary | None, decode: bool) -> _Scan:
             (crc,) = struct.unpack_from("<I", buf, a) if b - a >= 4 else (None,)
             if crc is None:
                 raise _Corrupt("short DataEnd record")
-            if crc and zlib.crc32(memoryview(buf)[: a - 9]) != crc:
+            if crc and a - 9 != crc_checked_at and zlib.crc32(memoryview(buf)[: a - 9]) != crc:
                 raise _Corrupt("data section CRC mismatch")
             return scan
         if op == mb.OP_CHANNEL:
@@ -554,13 +555,29 @@ def _decode_meta(path: Path | str, metadata: dict[str, dict[str, str]]) -> dict[
     return {k: json.loads(v) for k, v in items.items()}
 
 
+def _check_data_crc(buf: bytes, end: int) -> None:
+    """Verify the data section CRC up front, if the DataEnd record is where it should be.
+
+    Done before parsing anything in the data section, so that corruption is reported as such
+    rather than as whatever the damaged bytes happen to break first. (`_scan` checks it again if
+    the DataEnd record is elsewhere.)
+    """
+    at = end - mb.RECORD_PREFIX - 4
+    if at >= 8 and struct.unpack_from("<BQ", buf, at) == (mb.OP_DATA_END, 4):
+        (crc,) = struct.unpack_from("<I", buf, at + mb.RECORD_PREFIX)
+        if crc and zlib.crc32(memoryview(buf)[:at]) != crc:
+            raise _Corrupt("data section CRC mismatch")
+
+
 def _load(path: Path | str) -> tuple[bytes, _Scan, Summary | None]:
     buf = Path(path).read_bytes()
     if buf[:8] != mb.MAGIC:
         raise _Corrupt("no MCAP magic at the start (not an MCAP file)")
     footer_pos, footer = _footer(buf, len(buf))
     summary = _summary(buf, footer_pos, footer)
-    return buf, _scan(buf, footer.summary_start or footer_pos, summary, decode=True), summary
+    end = footer.summary_start or footer_pos
+    _check_data_crc(buf, end)
+    return buf, _scan(buf, end, summary, decode=True, crc_checked_at=end - mb.RECORD_PREFIX - 4), summary
 
 
 def _build(path: Path | str, scan: _Scan) -> TrialLog:

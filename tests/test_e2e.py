@@ -1,0 +1,169 @@
+"""End to end on a tiny protocol: run, resume, report from the logs, replay and re-simulate, determinism."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+import scooplab
+from scooplab.log.mcap_io import read_trial
+from scooplab.replay import replay
+from scooplab.runner import pool
+from scooplab.runner.run_dir import RunDirError, trial_path
+
+pytestmark = pytest.mark.slow
+
+
+def test_run_writes_one_file_per_trial(tiny_run):
+    run_dir, protocol = tiny_run
+    ids = {s.trial_id for s in protocol.trials()}
+    files = {p.name[:-5] for p in (run_dir / "trials").glob("*.mcap")}
+    assert files == ids
+    assert not list((run_dir / "trials").glob(".*tmp*"))
+    df = scooplab.load_trials(run_dir)
+    assert len(df) == 6 and set(df["outcome"]) <= {"success", "failure"}
+    assert {"lead_time_s", "offset_mm", "seed", "t_contact_s", "wall_time_s"} <= set(df.columns)
+    # --rerun failures: recordings exactly for the trials that did not succeed
+    rrd = {p.name[:-4] for p in (run_dir / "trials").glob("*.rrd")}
+    assert rrd == set(df.loc[df["outcome"] != "success", "trial_id"])
+
+
+def test_channels_as_dataframes(tiny_run):
+    run_dir, protocol = tiny_run
+    frames = scooplab.load_channels(trial_path(run_dir, protocol.trials()[0].trial_id))
+    assert {"obs", "cmd", "truth", "events"} <= set(frames)
+    assert {"tick", "time_s", "pad_force[0]", "ball_est.x"} <= set(frames["obs"].columns)
+    assert (frames["obs"]["tick"].diff().dropna() == 1).all()
+
+
+def test_resume_keeps_finished_and_reruns_missing_or_corrupt(tiny_run, tmp_path):
+    run_dir, protocol = tiny_run
+    copy = tmp_path / "run"
+    import shutil
+
+    shutil.copytree(run_dir, copy)
+    specs = protocol.trials()
+    gone, broken = trial_path(copy, specs[0].trial_id), trial_path(copy, specs[1].trial_id)
+    kept = trial_path(copy, specs[2].trial_id)
+    kept_mtime = kept.stat().st_mtime_ns
+    gone.unlink()
+    broken.write_bytes(broken.read_bytes()[:5000])  # a partial file under the final name
+    (copy / "trials" / ".leftover.mcap.tmp-123").write_bytes(b"partial")
+    result = pool.run(protocol, copy, workers=1, rerun="none")
+    assert result.already_done == 4 and sum(result.counts.values()) == 2
+    assert kept.stat().st_mtime_ns == kept_mtime
+    assert len(list((copy / "trials" / "quarantine").iterdir())) == 1  # set aside, never deleted
+    assert not list((copy / "trials").glob(".*tmp*"))
+    again = pool.run(protocol, copy, workers=1, rerun="none")
+    assert again.already_done == 6 and not again.counts
+
+
+def test_run_dir_of_another_protocol_is_refused(tiny_run):
+    run_dir, protocol = tiny_run
+    from scooplab.protocol import loads
+
+    other = loads(protocol.text.replace(b"seed = 7", b"seed = 8"), "other.toml")
+    with pytest.raises(RunDirError):
+        pool.run(other, run_dir, workers=1)
+
+
+def test_replay_and_resim_pass_on_every_trial(tiny_run):
+    run_dir, _ = tiny_run
+    for path in sorted((run_dir / "trials").glob("*.mcap")):
+        verdicts = replay(path, resim=True)
+        assert [v.check for v in verdicts] == ["rejudge", "controller", "resim"]
+        assert all(v.ok for v in verdicts), (path.name, verdicts)
+
+
+def test_replay_detects_a_tampered_command(tiny_run, tmp_path):
+    from scooplab.log.mcap_io import write_trial
+    from scooplab.replay import rejudge, replay_controller
+
+    run_dir, protocol = tiny_run
+    log = read_trial(trial_path(run_dir, protocol.trials()[0].trial_id))
+    cmd = log.channels["cmd"]
+    cmd.values[len(cmd) // 2, cmd.fields.index("carriage_y_target")] += 1e-9
+    assert not replay_controller(log).ok
+    log.meta["outcome"] = "failure" if log.meta["outcome"] == "success" else "success"
+    assert not rejudge(log).ok
+    write_trial(tmp_path / "t.mcap", log)
+    assert not all(v.ok for v in replay(tmp_path / "t.mcap"))
+
+
+def test_two_workers_give_bit_identical_channels(tiny_run, tmp_path):
+    run_dir, protocol = tiny_run
+    pool.run(protocol, tmp_path / "j2", workers=2, rerun="none")
+    for spec in protocol.trials():
+        a = read_trial(trial_path(run_dir, spec.trial_id))
+        b = read_trial(trial_path(tmp_path / "j2", spec.trial_id))
+        assert (a.meta["outcome"], a.meta["reason"], a.meta["seed"]) == (b.meta["outcome"], b.meta["reason"],
+                                                                          b.meta["seed"])
+        assert a.channels.keys() == b.channels.keys()
+        for name in a.channels:
+            assert np.array_equal(a.channels[name].values.view(np.uint64), b.channels[name].values.view(np.uint64))
+
+
+def test_a_trial_that_raises_is_recorded_as_error_and_the_run_goes_on(tmp_path, monkeypatch):
+    from scooplab.protocol import loads
+    from scooplab.sim.tactile_ball import TactileBallPlant
+    from tests.conftest import TINY
+
+    calls = {"n": 0}
+    real = TactileBallPlant.advance
+
+    def flaky(self):
+        calls["n"] += 1
+        if self.params["offset_mm"] == 46.0 and self.t > 0.1:
+            raise FloatingPointError("boom")
+        return real(self)
+
+    monkeypatch.setattr(TactileBallPlant, "advance", flaky)
+    protocol = loads(TINY.encode(), "tiny.toml")
+    result = pool.run(protocol, tmp_path / "r", workers=1, rerun="none")
+    assert result.counts.get("error") == 3 and sum(result.counts.values()) == 6
+    df = scooplab.load_trials(tmp_path / "r")
+    errors = df[df["outcome"] == "error"]
+    assert (errors["offset_mm"] == 46.0).all() and errors["reason"].str.contains("FloatingPointError: boom").all()
+    # the error trial's partial channels are kept, and the report counts it apart
+    log = read_trial(errors["path"].iloc[0])
+    assert len(log.channels["truth"]) > 10
+    from scooplab import report
+
+    text = report.build(tmp_path / "r")
+    assert "error" in text.lower()
+
+
+def test_physics_blow_up_is_an_error(tmp_path, monkeypatch):
+    from scooplab.protocol import loads
+    from scooplab.runner.trial import run_trial
+    from scooplab.sim.tactile_ball import TactileBallPlant
+    from tests.conftest import TINY
+
+    monkeypatch.setattr(TactileBallPlant, "diverged", lambda self: "physics diverged: ball at (9, 0, 0) m"
+                        if self.t > 0.05 else None)
+    protocol = loads(TINY.encode(), "tiny.toml")
+    log = run_trial(protocol, protocol.trials()[0])
+    assert log.meta["outcome"] == "error" and "diverged" in log.meta["reason"]
+
+
+def test_cli_run_report_replay(tmp_path):
+    from click.testing import CliRunner
+
+    from scooplab.cli import main
+    from tests.conftest import TINY
+
+    proto = tmp_path / "tiny.toml"
+    proto.write_text(TINY.replace("offset_mm = [0.0, 46.0]", "offset_mm = [0.0]"))
+    runner = CliRunner()
+    r = runner.invoke(main, ["run", str(proto), "-o", str(tmp_path / "run"), "-j", "1", "--rerun", "none"])
+    assert r.exit_code == 0, r.output
+    assert "3 of 3 trials finished" in r.output and "Table I" in r.output
+    assert (tmp_path / "run" / "report" / "table1.csv").exists()
+    r = runner.invoke(main, ["report", str(tmp_path / "run"), "--format", "csv"])
+    assert r.exit_code == 0 and r.output.startswith("offset_mm,speed_m_s,delay_ms,control_n")
+    trial = sorted((tmp_path / "run" / "trials").glob("*.mcap"))[0]
+    r = runner.invoke(main, ["replay", str(trial), "--resim", "--rerun", str(tmp_path / "t.rrd")])
+    assert r.exit_code == 0, r.output
+    assert r.output.count("PASS") == 3 and os.path.getsize(tmp_path / "t.rrd") > 1000
