@@ -182,9 +182,8 @@ def test_entity_paths(written: tuple[Path, int, TrialLog]) -> None:
         "world/ball",
         "world/box_a",
         "world/box_b",
-        "plots/obs/ball/x",
-        "plots/obs/ball/vx",
-        "plots/obs/gripper/width",
+        "plots/obs/ball",
+        "plots/obs/gripper",
         "plots/cmd/u0",
         "plots/cmd/u1",
         "events",
@@ -198,7 +197,7 @@ def test_entity_paths(written: tuple[Path, int, TrialLog]) -> None:
 def test_timelines_and_downsampled_rows(written: tuple[Path, int, TrialLog]) -> None:
     path, _, log = written
     by_entity, _ = read_rrd(path)
-    for entity in ("plots/obs/ball/x", "plots/cmd/u1", "world/ball", "world/box_b"):
+    for entity in ("plots/obs/ball", "plots/cmd/u1", "world/ball", "world/box_b"):
         chunks = by_entity[entity]
         for c in chunks:
             if not c.is_static:
@@ -209,12 +208,12 @@ def test_timelines_and_downsampled_rows(written: tuple[Path, int, TrialLog]) -> 
 
     # Kept samples are the original ones: first and last included, values and both timelines exact.
     obs = log.channels["obs"]
-    chunks = by_entity["plots/obs/ball/vx"]
+    chunks = by_entity["plots/obs/ball"]  # one entity, two series: ball.x, ball.vx
     ticks = column(chunks, "tick")
     assert ticks[0] == obs.tick[0] and ticks[-1] == obs.tick[-1]
     np.testing.assert_array_equal(np.diff(ticks)[:-1], 10)  # 1 kHz -> 100 Hz: every 10th tick
     np.testing.assert_allclose(column(chunks, "sim_time"), obs.time_s[ticks] * 1e9, atol=1.0)
-    np.testing.assert_array_equal(column(chunks, "Scalars:scalars"), obs.column("ball.vx")[ticks])
+    np.testing.assert_array_equal(column(chunks, "Scalars:scalars").reshape(-1, 2)[:, 1], obs.column("ball.vx")[ticks])
 
 
 def test_scene(written: tuple[Path, int, TrialLog]) -> None:
@@ -259,7 +258,7 @@ def test_max_rate_limits_samples(tmp_path: Path) -> None:
         path = tmp_path / f"r{rate}.rrd"
         write_rrd(path, log, max_rate_hz=rate)
         by_entity, _ = read_rrd(path)
-        rows[rate] = temporal_rows(by_entity["plots/obs/ball/x"])
+        rows[rate] = temporal_rows(by_entity["plots/obs/ball"])
         assert temporal_rows(by_entity["world/ball"]) == rows[rate]
     assert rows[10.0] <= max_rows(10.0, duration)
     assert rows[100.0] <= max_rows(100.0, duration)
@@ -275,7 +274,7 @@ def test_no_pose_channel_no_scene(tmp_path: Path) -> None:
     write_rrd(path, make_log(with_poses=False))
     by_entity, _ = read_rrd(path)
     assert not any(e == "world" or e.startswith("world/") for e in by_entity)
-    assert "plots/obs/ball/x" in by_entity
+    assert "plots/obs/ball" in by_entity
 
 
 def test_overwrite_replaces_file(tmp_path: Path) -> None:
@@ -365,6 +364,6 @@ def test_awkward_names(tmp_path: Path) -> None:
     path = tmp_path / "odd.rrd"
     write_rrd(path, log)
     by_entity, _ = read_rrd(path)
-    assert {"world/arm.link\\ 1", "plots/my\\ chan/f\\ x", "plots/my\\ chan/a\\/b/c"} <= set(by_entity)
+    assert {"world/arm.link\\ 1", "plots/my\\ chan/f\\ x", "plots/my\\ chan/a\\/b"} <= set(by_entity)
     assert "Cylinders3D:radii" in static_columns(by_entity["world/arm.link\\ 1"])
     assert temporal_rows(by_entity["world/arm.link\\ 1"]) == n

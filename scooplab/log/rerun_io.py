@@ -10,8 +10,9 @@ Layout of the recording (entity paths):
 * ``world/<body>`` - one static primitive per `Body` in ``log.geometry`` (sphere, box, cylinder), posed over
   time by a `Transform3D` column built from the pose channel (``"truth_poses"``). No pose channel: no
   3D scene.
-* ``plots/<channel>/<field>`` - one `Scalars` series per field of every other channel, with ``.`` in field
-  names turned into ``/`` so ``ball.vx`` becomes ``plots/obs/ball/vx``.
+* ``plots/<channel>/<group>`` - one multi-series `Scalars` entity per field group of every other channel
+  (fields sharing the name before '[' or '.': ``q[0..5]`` -> ``plots/obs/q``, ``ball.vx`` -> ``plots/truth/ball``),
+  its series named after the fields.
 * ``events`` - one `TextLog` row per `Event` (``kind`` plus compact JSON of ``detail``).
 * ``meta`` - static markdown `TextDocument`: trial id, outcome, reason, params, then the rest of meta.
 
@@ -236,19 +237,33 @@ def _field_path(name: str) -> str:
     return "/".join(rr.escape_entity_path_part(p) for p in parts)
 
 
+def _field_group(name: str) -> str:
+    """The plot a field belongs to: its name up to the first '[' or '.' ("pad_force[3]" -> "pad_force")."""
+    for i, c in enumerate(name):
+        if c in "[.":
+            return name[:i] or name
+    return name
+
+
 def _send_channel(rec: rr.RecordingStream, name: str, ch: Channel, max_rate_hz: float) -> None:
-    """One `Scalars` column per field of `ch`, under plots/<channel>/<field>."""
+    """One multi-series `Scalars` entity per field group of `ch`, under plots/<channel>/<group>.
+
+    Grouping ("q[0]".."q[5]" -> plots/obs/q with six named series) keeps related signals in one plot and
+    the file small: each entity costs Rerun ~1.7 kB plus per-row columns, so one per field tripled the size.
+    """
     idx = downsample_indices(ch.time_s, max_rate_hz)
-    # Built once per channel and shared by all its fields: conversion to Arrow happens here.
+    # Built once per channel and shared by all its groups: conversion to Arrow happens here.
     indexes = _indexes(ch, idx)
     values = ch.values[idx]
     base = f"plots/{_entity_part(name)}"
+    groups: dict[str, list[int]] = {}
     for j, field_name in enumerate(ch.fields):
-        rec.send_columns(
-            f"{base}/{_field_path(field_name)}",
-            indexes=indexes,
-            columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values[:, j], dtype=np.float64)),
-        )
+        groups.setdefault(_field_group(field_name), []).append(j)
+    for group, cols in groups.items():
+        entity = f"{base}/{_entity_part(group)}"
+        rec.log(entity, rr.SeriesLines(names=[ch.fields[j] for j in cols]), static=True)
+        block = np.ascontiguousarray(values[:, cols], dtype=np.float64)
+        rec.send_columns(entity, indexes=indexes, columns=rr.Scalars.columns(scalars=block))
 
 
 def _send_scene(rec: rr.RecordingStream, bodies: Sequence[Body], poses: Channel, max_rate_hz: float) -> None:

@@ -131,16 +131,17 @@ class TactileBallPlant:
         self._build_gripper(P)
         self._build_ball(P)
         n_lat = int(round(P["tactile_latency_s"] / self.physics.control_timestep_s))
-        self._pad_history = [np.zeros(G.N_PADS)] * (n_lat + 1)
+        self._pad_history = [[0.0] * G.N_PADS] * (n_lat + 1)
         n_track = int(round(P["tracking_latency_s"] / self.physics.control_timestep_s))
         start = (P["spawn_distance_m"] + self.radius, 1e-3 * P["offset_mm"] + P["ball_spawn_y_m"])
         self._track_history = [start] * (n_track + 1)
-        self._t_active = np.full(6, -1.0)  # time each joint started closing, -1 = not yet
-        self._tau = np.zeros(6)
-        self._close = np.zeros(2, dtype=bool)
+        self._t_active = [-1.0] * 6  # time each joint started closing, -1 = not yet
+        self._tau = [0.0] * 6
+        self._torque_limits = [P["joint_torque_max_n_m"]] * 6
+        self._close = [False, False]
         self._carriage_target = 0.0
         self._lift_target = 0.0
-        self._read_contacts()
+        self._read_state()
         return self.observe()
 
     def close(self) -> None:
@@ -222,6 +223,8 @@ class TactileBallPlant:
             linkJointTypes=jtypes, linkJointAxis=axes,
         )
         self._carriage_joint, self._lift_joint = carriage - 1, lift - 1
+        self._read_joints = [self._carriage_joint, self._lift_joint] + self._joint_links
+        self._pad_index = {link: i for i, link in enumerate(self._pad_links)}
         self._palm_link = palm - 1
         g = self.gripper
         for j in self._joint_links:
@@ -240,21 +243,12 @@ class TactileBallPlant:
     # -- plant interface ---------------------------------------------------------------------------
     def observe(self) -> dict[str, float]:
         """The controller's view: tracked ball, delayed pad forces, encoder kinematics, actuator states."""
-        P = self.params
+        sigma = self.params["tracking_sigma_m"]
         bx, by = self._track_history[0]
-        cy, cz = self._carriage_y, self._lift_z
-        noise = self._rng.normal(0.0, P["tracking_sigma_m"], 2) if P["tracking_sigma_m"] > 0 else (0, 0)
-        forces = self._pad_history[0]
-        obs = {"t": self.t, "ball_est.x": bx + float(noise[0]), "ball_est.y": by - cy + float(noise[1])}
-        for i in range(6):
-            obs[f"pad_force[{i}]"] = float(forces[i])
-        obs["carriage_y"] = cy
-        obs["lift_z"] = cz
-        for i in range(6):
-            obs[f"q[{i}]"] = self._q[i]
-        for i in range(6):
-            obs[f"tau[{i}]"] = float(self._tau[i])
-        return obs
+        cy = self._carriage_y
+        nx, ny = self._rng.normal(0.0, sigma, 2).tolist() if sigma > 0 else (0.0, 0.0)
+        values = [self.t, bx + nx, by - cy + ny, *self._pad_history[0], cy, self._lift_z, *self._q, *self._tau]
+        return dict(zip(OBS_FIELDS, values, strict=True))
 
     def apply(self, cmd: dict[str, float]) -> None:
         """Latch the controller's command until the next control tick."""
@@ -275,18 +269,19 @@ class TactileBallPlant:
         p, P = self._p, self.params
         g = self.gripper
         thr = P["joint_torque_threshold_n_m"]
+        t_active, t = self._t_active, self.t
         for f in range(2):
             i = 3 * f
-            if self._close[f] and self._t_active[i] < 0:
-                self._t_active[i] = self.t
+            if self._close[f] and t_active[i] < 0:
+                t_active[i] = t
             for k in (i + 1, i + 2):
-                if self._t_active[k] < 0 <= self._t_active[k - 1] and abs(self._tau[k - 1]) > thr:
-                    self._t_active[k] = self.t
-        since = np.where(self._t_active >= 0, self.t - self._t_active, -1.0)
-        ramp = np.clip(since / max(P["joint_ramp_s"], 1e-9), 0.0, 1.0)
-        target = np.where(since >= 0, P["joint_speed_rad_s"] * ramp, 0.0)
-        p.setJointMotorControlArray(g, self._joint_links, p.VELOCITY_CONTROL, targetVelocities=target.tolist(),
-                                    forces=[P["joint_torque_max_n_m"]] * 6)
+                if t_active[k] < 0 <= t_active[k - 1] and abs(self._tau[k - 1]) > thr:
+                    t_active[k] = t
+        # Plain Python on six numbers: numpy's per-call overhead would cost more than the arithmetic.
+        ramp_s, speed = max(P["joint_ramp_s"], 1e-9), P["joint_speed_rad_s"]
+        target = [speed * min(1.0, (t - ta) / ramp_s) if ta >= 0 else 0.0 for ta in t_active]
+        p.setJointMotorControlArray(g, self._joint_links, p.VELOCITY_CONTROL, targetVelocities=target,
+                                    forces=self._torque_limits)
         p.setJointMotorControl2(g, self._carriage_joint, p.POSITION_CONTROL,
                                 targetPosition=self._carriage_target, force=200.0, positionGain=0.2,
                                 maxVelocity=P["carriage_speed_max_m_s"])
@@ -295,35 +290,35 @@ class TactileBallPlant:
         for _ in range(self.physics.substeps):
             p.stepSimulation()
         self.t += self.physics.control_timestep_s
-        self._read_contacts()
+        self._read_state()
 
-    def _read_contacts(self) -> None:
+    def _read_state(self) -> None:
+        """Read everything the tick needs from PyBullet once: actuators, ball, contacts."""
         p = self._p
-        states = p.getJointStates(self.gripper, [self._carriage_joint, self._lift_joint] + self._joint_links)
+        states = p.getJointStates(self.gripper, self._read_joints)
         self._carriage_y = states[0][0]
         self._lift_z = states[1][0]
         self._q = [s[0] for s in states[2:]]
-        self._tau = np.array([s[3] for s in states[2:]])
-        forces = np.zeros(G.N_PADS)
-        touching = False
-        pad_index = {link: i for i, link in enumerate(self._pad_links)}
-        for c in p.getContactPoints(self.ball, self.gripper):
-            touching = True
+        self._tau = [s[3] for s in states[2:]]
+        forces = [0.0] * G.N_PADS
+        contacts = p.getContactPoints(self.ball, self.gripper)
+        pad_index = self._pad_index
+        for c in contacts:
             i = pad_index.get(c[4])
             if i is not None and c[8] <= 0.0:
                 forces[i] += c[9]
-        self._ball_gripper = touching
-        self._contact_pads = int(np.count_nonzero(forces > 0))
+        self._ball_gripper = bool(contacts)
+        self._contact_pads = sum(f > 0 for f in forces)
         self._ball_ground = bool(p.getContactPoints(self.ball, self.ground))
         self._pad_history = self._pad_history[1:] + [forces]
-        (bx, by, _), _ = p.getBasePositionAndOrientation(self.ball)
-        self._track_history = self._track_history[1:] + [(bx, by)]
+        self._ball_pos, _ = p.getBasePositionAndOrientation(self.ball)
+        self._ball_vel, _ = p.getBaseVelocity(self.ball)
+        self._track_history = self._track_history[1:] + [self._ball_pos[:2]]
 
     def truth(self) -> dict[str, float]:
         """Simulator ground truth for the judge and the log."""
-        p = self._p
-        (x, y, z), _ = p.getBasePositionAndOrientation(self.ball)
-        (vx, vy, vz), _ = p.getBaseVelocity(self.ball)
+        x, y, z = self._ball_pos
+        vx, vy, vz = self._ball_vel
         return {"ball.x": x, "ball.y": y, "ball.z": z, "ball.vx": vx, "ball.vy": vy, "ball.vz": vz,
                 "gripper.y": self._carriage_y, "gripper.z": self.rest_z + self._lift_z,
                 "ball_ground": float(self._ball_ground), "ball_gripper": float(self._ball_gripper),
@@ -355,7 +350,7 @@ class TactileBallPlant:
 
     def diverged(self) -> str | None:
         """A reason when the physics blew up (NaN, the ball flying off), else None."""
-        (x, y, z), _ = self._p.getBasePositionAndOrientation(self.ball)
+        x, y, z = self._ball_pos
         if not all(math.isfinite(v) for v in (x, y, z)):
             return "physics diverged: ball position is not finite"
         if abs(x) > 5.0 or abs(y) > 5.0 or z > 2.0 or z < -0.1:
