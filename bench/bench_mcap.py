@@ -4,8 +4,9 @@ Not a test: run ``python bench/bench_mcap.py [--reps N] [--ticks N]``. It builds
 3000 ticks (6 s at 500 Hz) on 4 channels of 30 float64 fields each (obs, cmd, truth and truth_poses,
 the last posing 4 bodies), 6 events and one attachment, and prints (best of N, milliseconds):
 
-* `encode_trial` (bulk) with the default zstd level 1, and with zstd 3 / lz4 / no compression;
-  the part of it spent building records (no compression) is the numpy cost proper;
+* `encode_trial` (bulk) with the default zstd level 1, and with zstd 3 / -3 / lz4 / no compression
+  (no compression = record building, chunking, indexes, CRCs and the /tf + /scene JSON); and the
+  numpy cost proper, building the 12000 per-tick Message records alone;
 * the same file content through the stock ``mcap.writer.Writer`` (zstd, 1 MiB chunks) with one
   ``add_message`` per message, payloads prepared in advance so that only the writer is timed;
 * `write_trial` (encode + write + fsync + rename), bytes per simulated second;
@@ -25,7 +26,7 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-from scooplab.log import foxglove
+from scooplab.log import foxglove, mcap_bulk
 from scooplab.log import mcap_io as mio
 from scooplab.log.trial_log import POSE_SUFFIXES, Body, Channel, Event, TrialLog
 
@@ -157,6 +158,7 @@ def main() -> None:
     variants = {
         "zstd 1 (default)": {},
         "zstd 3": {"level": 3},
+        "zstd -3": {"level": -3},
         "lz4": {"compression": "lz4", "level": 0},
         "none": {"compression": ""},
     }
@@ -172,6 +174,11 @@ def main() -> None:
         label: (lambda opts=opts: mio.encode_trial(log, **opts)) for label, opts in variants.items()
     }
     fns["tf"] = lambda: foxglove.tf_payloads(ch, posed, rows, times)
+    per_tick = [
+        (k + 1, c.tick, np.round(c.time_s * 1e9).astype(np.uint64), c.time_s, c.values)
+        for k, c in enumerate(log.channels.values())
+    ]
+    fns["records"] = lambda: [mcap_bulk.cdr_messages(*args) for args in per_tick]
     ms = best_ms(fns, args.reps)
     stock_ms = best_ms({"stock": lambda: stock_encode(log, channels, msgs)}, max(3, args.reps // 3))["stock"]
 
@@ -179,7 +186,8 @@ def main() -> None:
     for label in variants:
         rate = sizes[label] / duration_s / 1e3
         print(f"  bulk {label:<17} {ms[label]:7.2f} ms   {sizes[label] / 1e6:6.2f} MB   {rate:7.1f} kB/sim-s")
-    print(f"    of which /tf JSON ({len(rows)} msgs)   {ms['tf']:5.2f} ms")
+    print(f"    of which the per-tick Message records (numpy)  {ms['records']:5.2f} ms")
+    print(f"    of which /tf JSON ({len(rows)} msgs)              {ms['tf']:5.2f} ms")
     per_msg_us = stock_ms / len(msgs) * 1e3
     print(
         f"  stock Writer zstd 3    {stock_ms:7.2f} ms   {stock_size / 1e6:6.2f} MB   "

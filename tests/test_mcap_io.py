@@ -1,23 +1,23 @@
 """Tests of `scooplab.log.mcap_io`: bit-exact round trip, atomic writes, validity for the stock `mcap`
 reader, the Foxglove views, and hostile input (truncated, bit-flipped, random, empty, foreign files).
 
-Every test works on a small synthetic trial (a few hundred ticks) so the module runs in ~1 s.
+Every test works on a small synthetic trial (a few hundred ticks) so the module runs in a few seconds.
 """
 
 from __future__ import annotations
 
 import io
 import json
-import os
 import struct
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pytest
+import zstandard
 from mcap.data_stream import ReadDataStream, RecordBuilder
 from mcap.reader import NonSeekingReader, make_reader
-from mcap.records import Footer
+from mcap.records import Chunk, Footer, MessageIndex, SummaryOffset
 from mcap.writer import CompressionType, Writer
 
 from scooplab.log import mcap_bulk
@@ -191,6 +191,50 @@ def test_stock_reader_reads_every_message(good, log):
     # The streaming reader checks the data section CRC and every chunk CRC on the way.
     with open(good, "rb") as f:
         assert sum(1 for _ in NonSeekingReader(f, validate_crcs=True).iter_messages()) == sum(seen.values())
+
+
+def test_indexes_point_at_the_right_records(tmp_path, log):
+    """MessageIndex entries, ChunkIndex fields and SummaryOffsets, checked record by record."""
+    path = tmp_path / "idx.mcap"
+    write_trial(path, log, chunk_bytes=8192)
+    data = path.read_bytes()
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    total = 0
+    for ci in summary.chunk_indexes:
+        assert data[ci.chunk_start_offset] == mcap_bulk.OP_CHUNK
+        chunk = Chunk.read(
+            ReadDataStream(io.BytesIO(data[ci.chunk_start_offset + 9 : ci.chunk_start_offset + ci.chunk_length]))
+        )
+        assert (chunk.message_start_time, chunk.message_end_time) == (ci.message_start_time, ci.message_end_time)
+        assert len(chunk.data) == ci.compressed_size and chunk.uncompressed_size == ci.uncompressed_size
+        raw = zstandard.ZstdDecompressor().decompress(chunk.data)
+        times = []
+        for cid, offset in ci.message_index_offsets.items():
+            assert data[offset] == mcap_bulk.OP_MESSAGE_INDEX
+            (length,) = struct.unpack_from("<Q", data, offset + 1)
+            index = MessageIndex.read(ReadDataStream(io.BytesIO(data[offset + 9 : offset + 9 + length])))
+            assert index.channel_id == cid
+            assert [t for t, _ in index.records] == sorted(t for t, _ in index.records)
+            for t, at in index.records:
+                op, n, channel_id, _, log_time = struct.unpack_from("<BQHIQ", raw, at)
+                assert (op, channel_id, log_time) == (mcap_bulk.OP_MESSAGE, cid, t)
+                times.append(t)
+            total += len(index.records)
+        assert min(times) == ci.message_start_time and max(times) == ci.message_end_time
+        end = max(ci.message_index_offsets.values())
+        assert end < ci.chunk_start_offset + ci.chunk_length + ci.message_index_length
+    assert total == summary.statistics.message_count
+    # Summary offsets: each group starts with a record of its opcode and ends inside the summary.
+    (summary_start, offsets_start) = struct.unpack_from("<QQ", data, len(data) - 8 - 20)
+    footer_at = len(data) - 8 - mcap_bulk.FOOTER_RECORD
+    groups = {}
+    for op, a, b in mcap_bulk.iter_records(data, offsets_start, footer_at):
+        group = SummaryOffset.read(ReadDataStream(io.BytesIO(data[a:b])))
+        assert op == 0x0E and data[group.group_start] == group.group_opcode
+        assert summary_start <= group.group_start and group.group_start + group.group_length <= offsets_start
+        groups[group.group_opcode] = group
+    assert set(groups) == {0x03, 0x04, 0x0B, 0x08, 0x0A, 0x0D}
 
 
 def test_cdr_layout_and_times(good, log):
@@ -481,4 +525,3 @@ def test_ros_field_names():
 def test_log_error_is_one_line():
     e = LogError(Path("/runs/a.mcap"), "bad\nthing  here")
     assert str(e) == "/runs/a.mcap: bad thing here" and e.path == "/runs/a.mcap"
-    assert os.fspath(Path(e.path)) == "/runs/a.mcap"

@@ -1,17 +1,20 @@
 """Bulk MCAP record building and parsing with numpy: the fast path under `scooplab.log.mcap_io`.
 
-The stock `mcap.writer.Writer.add_message` costs ~8 us per message (a dataclass, several
-`struct.pack` calls and a BytesIO write each). A trial has 1000-3000 ticks on each of ~4 channels,
-and every message of a per-tick channel has the same size, so here all Message records of a channel
-are one numpy structured array (`cdr_messages`) and one `.tobytes()`-style copy; the MessageIndex
-entries of a chunk are a second structured array. Chunks are time slices of all channels
-(`plan_chunks`), the messages of one channel contiguous inside a chunk, which MCAP allows.
+Writing. The stock `mcap.writer.Writer.add_message` costs ~8 us per message (a dataclass, several
+`struct.pack` calls and BytesIO writes each). A trial has 1000-3000 ticks on each of ~4 channels,
+and all messages of a per-tick channel have the same size, so here the Message records of a channel
+are rows of one numpy structured array (`cdr_messages`), written straight into the chunk buffer,
+and the MessageIndex entries of a chunk are a second structured array. Chunks are time slices
+across all channels (`plan_chunks`), each channel's messages contiguous and in log-time order
+inside a chunk, which MCAP allows. Chunks are CRC'd and compressed in a thread pool (zstd, lz4
+and zlib.crc32 release the GIL), and the data section CRC is combined from the per-part CRCs
+(`crc32_combine`) instead of re-reading megabytes. `McapAssembler` lays out the whole file with
+its summary, indexes and statistics; small records go through `mcap.records` classes.
 
-Parsing goes the other way: inside a decompressed chunk, consecutive Message records of equal
-length are recognised as a run and viewed as a structured array (`split_chunk`), so reading is bulk
-too. Everything that walks bytes checks bounds first and raises `McapFormatError`, so corrupt input
-cannot index out of range or loop forever (every step advances by at least one 9-byte record
-prefix).
+Parsing. Inside a decompressed chunk, consecutive Message records of equal length are recognised
+as a run and viewed as a structured array (`split_chunk`), so reading is bulk too. Everything that
+walks bytes checks bounds first and raises `McapFormatError`, so corrupt input cannot index out of
+range or loop forever (every step advances by at least one 9-byte record prefix).
 
 Layout reference: https://mcap.dev/spec (all integers little-endian).
 """
@@ -29,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import zstandard
 from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
 from mcap.records import (
     Attachment,
     AttachmentIndex,
@@ -46,21 +50,21 @@ from mcap.records import (
 )
 
 MAGIC = b"\x89MCAP0\r\n"
-OP_HEADER = 0x01
-OP_FOOTER = 0x02
-OP_SCHEMA = 0x03
-OP_CHANNEL = 0x04
-OP_MESSAGE = 0x05
-OP_CHUNK = 0x06
-OP_MESSAGE_INDEX = 0x07
-OP_CHUNK_INDEX = 0x08
-OP_ATTACHMENT = 0x09
-OP_ATTACHMENT_INDEX = 0x0A
-OP_STATISTICS = 0x0B
-OP_METADATA = 0x0C
-OP_METADATA_INDEX = 0x0D
-OP_SUMMARY_OFFSET = 0x0E
-OP_DATA_END = 0x0F
+# Plain ints (not the IntEnum) for cheap comparisons in the parsing loops.
+OP_HEADER = int(Opcode.HEADER)
+OP_FOOTER = int(Opcode.FOOTER)
+OP_SCHEMA = int(Opcode.SCHEMA)
+OP_CHANNEL = int(Opcode.CHANNEL)
+OP_MESSAGE = int(Opcode.MESSAGE)
+OP_CHUNK = int(Opcode.CHUNK)
+OP_MESSAGE_INDEX = int(Opcode.MESSAGE_INDEX)
+OP_CHUNK_INDEX = int(Opcode.CHUNK_INDEX)
+OP_ATTACHMENT = int(Opcode.ATTACHMENT)
+OP_ATTACHMENT_INDEX = int(Opcode.ATTACHMENT_INDEX)
+OP_STATISTICS = int(Opcode.STATISTICS)
+OP_METADATA = int(Opcode.METADATA)
+OP_METADATA_INDEX = int(Opcode.METADATA_INDEX)
+OP_DATA_END = int(Opcode.DATA_END)
 
 RECORD_PREFIX = 9  # opcode u1 + record length u8
 MESSAGE_HEADER = RECORD_PREFIX + 2 + 4 + 8 + 8  # + channel_id, sequence, log_time, publish_time
@@ -562,7 +566,7 @@ class McapAssembler:
         Args:
             streams: one per channel, from `cdr_stream` / `variable_stream`.
             compression: "zstd", "lz4" or "" (none).
-            level: compressor level (zstd: 1 is ~40% faster than 3 for ~2% more bytes on float logs).
+            level: compressor level (see `scooplab.log.mcap_io.encode_trial`).
             chunk_bytes: target maximum uncompressed chunk size in bytes.
         """
         plans = plan_chunks(streams, chunk_bytes)

@@ -16,9 +16,12 @@ File content
 * Metadata "scooplab.trial" (each meta key -> json.dumps(value)), "scooplab.geometry"
   ({"bodies": JSON list}); one Attachment per `TrialLog.attachments` entry.
 
-Speed: messages are built in bulk (`scooplab.log.mcap_bulk`); about 60x faster than the stock
-`mcap.writer.Writer.add_message` loop (see bench/bench_mcap.py). Safety: writes are atomic (temp
-file + fsync + os.replace), and every reader entry point turns any malformed input into `LogError`.
+Speed: messages are built in bulk (`scooplab.log.mcap_bulk`). For a 3000-tick trial of 4 channels
+x 30 fields (bench/bench_mcap.py, 2-core shared VM where the stock writer costs 7-13 us/message):
+the 12000 Message records take ~1.2 ms, the whole file without compression ~8-10 ms (CRCs and the
+/tf JSON are most of it), with zstd level 1 ~19-28 ms (compression is most of it), against
+~90-165 ms for the stock `mcap.writer.Writer.add_message` loop. Safety: writes are atomic (temp file
++ fsync + os.replace), and every reader entry point turns any malformed input into `LogError`.
 """
 
 from __future__ import annotations
@@ -188,7 +191,8 @@ def encode_trial(
     Args:
         log: the trial.
         compression: "zstd" (default), "lz4" or "" for none.
-        level: compressor level; zstd 1 measured ~40% faster than 3 for ~2% more bytes on float logs.
+        level: compressor level. zstd 1 (default) against 3: ~35% less time for 3-4% more bytes,
+            measured on real and synthetic trials; -3 is ~35% faster again but +6-14% bytes.
         chunk_bytes: maximum uncompressed chunk size, bytes (a single instant may exceed it).
         path: only used in error messages.
 
@@ -340,7 +344,8 @@ def _reading(path: Path | str) -> Iterator[None]:
     except (mb.McapFormatError, _Corrupt) as e:
         raise LogError(path, f"corrupt MCAP: {e}") from e
     except Exception as e:
-        raise LogError(path, f"unreadable MCAP ({type(e).__name__}: {e})") from e
+        detail = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
+        raise LogError(path, f"unreadable MCAP ({detail})") from e
 
 
 class _Corrupt(Exception):
