@@ -20,6 +20,7 @@ from scooplab.protocol import Protocol, TrialSpec, loads
 from scooplab.runner import run_dir as rd
 
 RERUN_MODES = ("all", "failures", "none")
+RERUN_RATE_HZ = 50.0  # viewing rate of the per-trial .rrd; the MCAP keeps the full control rate
 
 
 @dataclass
@@ -42,7 +43,7 @@ def execute_trial(protocol: Protocol, spec: TrialSpec, run_dir: Path, rerun: str
         try:
             from scooplab.log.rerun_io import write_rrd
 
-            write_rrd(rd.trial_path(run_dir, spec.trial_id, ".rrd"), log)
+            write_rrd(rd.trial_path(run_dir, spec.trial_id, ".rrd"), log, max_rate_hz=RERUN_RATE_HZ)
         except Exception as e:  # the viewer file is optional; the MCAP is the record
             log.meta["rerun_error"] = f"{type(e).__name__}: {e}"
     write_trial(rd.trial_path(run_dir, spec.trial_id), log)  # last: its presence means "finished"

@@ -78,8 +78,9 @@ PARAMS: dict[str, Param] = {
     "carriage_speed_max_m_s": Param(0.85, "lateral carriage speed limit, m/s (paper: up to 0.85)", lo=0.0,
                                     hi=5.0),
     "lift_speed_m_s": Param(0.25, "lift speed, m/s", lo=0.0, hi=5.0),
-    "spawn_distance_m": Param(0.45, "initial distance of the ball centre from the palm face, m (leaves "
-                              "> 0.4 s of tracking before contact)", lo=0.05, hi=5.0),
+    "spawn_distance_m": Param(0.38, "initial distance of the ball centre from the palm face, m: at the "
+                              "fastest speed (+2 sd) still 0.37 s before contact, room for the 0.30 s lead "
+                              "after a 0.04 s tracking window", lo=0.05, hi=5.0),
     "gripper_clearance_m": Param(0.004, "gap between the fingers' underside and the ground, m", lo=0.0,
                                  hi=0.1),
     # Noise model: realised per trial from the trial's seed (see the protocol's [noise] table).
