@@ -6,6 +6,7 @@ a failed replay check exits 1.
 
 from __future__ import annotations
 
+import signal
 import sys
 import time
 from importlib import resources
@@ -77,6 +78,7 @@ def run(protocol, run_dir, workers, reps, rerun, report):
     proto = _load(protocol)
     run_dir = run_dir or default_run_dir(proto)
     click.echo(f"run directory: {run_dir}")
+    signal.signal(signal.SIGTERM, _interrupt)  # a scheduler's stop ends the run as cleanly as Ctrl-C
     progress = _Progress()
     try:
         result = pool.run(proto, run_dir, workers=workers, reps=reps, rerun=rerun,
@@ -88,18 +90,23 @@ def run(protocol, run_dir, workers, reps, rerun, report):
     finally:
         progress.stop()
     for note in result.notes:
-        click.echo(f"note: {note}")
-    counts = ", ".join(f"{v} {k}" for k, v in sorted(result.counts.items())) or "nothing new"
-    click.echo(f"{result.already_done + sum(result.counts.values())} of {result.total} trials finished "
+        click.echo(f"note: {note}", err=True)
+    finished = {k: v for k, v in sorted(result.counts.items()) if k != pool.UNWRITTEN}
+    counts = ", ".join(f"{v} {k}" for k, v in finished.items()) or "nothing new"
+    click.echo(f"{result.already_done + sum(finished.values())} of {result.total} trials finished "
                f"({counts} this time) in {run_dir}")
     if result.interrupted:
-        click.echo("interrupted: run the same command again to resume", err=True)
-        sys.exit(130)
+        click.echo("stopped before the end: run the same command again to resume", err=True)
+        sys.exit(130 if result.counts.get(pool.UNWRITTEN, 0) == 0 else 1)
     if report:
         from scooplab import report as rep
 
         click.echo(rep.build(run_dir, "table", run_dir / "report"))
         click.echo(f"report files: {run_dir / 'report'}")
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 class _Progress:

@@ -167,3 +167,24 @@ def test_cli_run_report_replay(tmp_path):
     r = runner.invoke(main, ["replay", str(trial), "--resim", "--rerun", str(tmp_path / "t.rrd")])
     assert r.exit_code == 0, r.output
     assert r.output.count("PASS") == 3 and os.path.getsize(tmp_path / "t.rrd") > 1000
+
+
+def test_a_full_disk_stops_the_run_cleanly(tmp_path, monkeypatch):
+    import errno
+
+    from click.testing import CliRunner
+
+    from scooplab.cli import main
+    from tests.conftest import TINY
+
+    def full(path, log):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr("scooplab.log.mcap_io.write_trial", full)
+    proto = tmp_path / "tiny.toml"
+    proto.write_text(TINY.replace("hold_s = 0.2", "hold_s = 0.05"))
+    r = CliRunner().invoke(main, ["run", str(proto), "-o", str(tmp_path / "run"), "-j", "1", "--rerun", "none"])
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    assert "No space left on device" in r.output and "5 trials in a row could not be written" in r.output
+    assert "0 of 6 trials finished" in r.output
+    assert not list((tmp_path / "run" / "trials").glob("*.mcap"))

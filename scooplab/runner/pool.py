@@ -13,13 +13,17 @@ import os
 import signal
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from scooplab.log.mcap_io import LogError
 from scooplab.protocol import Protocol, TrialSpec, loads
 from scooplab.runner import run_dir as rd
 
 RERUN_MODES = ("all", "failures", "none")
+UNWRITTEN = "unwritten"  # a trial whose file could not be committed: not finished, re-run on resume
+MAX_UNWRITTEN = 5        # this many in a row (a full disk, a vanished RUN_DIR) stops the run
 RERUN_RATE_HZ = 50.0  # viewing rate of the per-trial .rrd; the MCAP keeps the full control rate
 
 
@@ -72,7 +76,10 @@ def _work(spec: TrialSpec) -> dict:
 
 def _in_process(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str) -> Iterator[dict]:
     for spec in todo:
-        yield execute_trial(protocol, spec, run_dir, rerun)
+        try:
+            yield execute_trial(protocol, spec, run_dir, rerun)
+        except (OSError, LogError) as e:  # the trial ran but its file could not be committed
+            yield {"trial_id": spec.trial_id, "outcome": UNWRITTEN, "reason": f"{type(e).__name__}: {e}"}
 
 
 def _pooled(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str, workers: int
@@ -82,21 +89,28 @@ def _pooled(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str
     with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
                              initargs=(protocol.text, str(protocol.path), str(run_dir), rerun)) as pool:
         queue = iter(todo)
-        running = set()
-        # Keep a few tasks per worker in flight: enough to hide the hand-off, few enough that Ctrl-C
-        # leaves little to cancel.
-        for spec in queue:
-            running.add(pool.submit(_work, spec))
-            if len(running) >= 3 * workers:
-                break
-        while running:
-            done, running = wait(running, return_when=FIRST_COMPLETED)
-            for fut in done:
-                yield fut.result()
+        running: dict = {}
+
+        def refill():
+            # A few tasks per worker in flight: enough to hide the hand-off, few enough that Ctrl-C
+            # leaves little to wait for.
             for spec in queue:
-                running.add(pool.submit(_work, spec))
+                running[pool.submit(_work, spec)] = spec
                 if len(running) >= 3 * workers:
                     break
+
+        refill()
+        while running:
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in done:
+                spec = running.pop(fut)
+                try:
+                    yield fut.result()
+                except BrokenProcessPool:
+                    raise
+                except Exception as e:  # the trial ran but its file could not be committed (disk full ...)
+                    yield {"trial_id": spec.trial_id, "outcome": UNWRITTEN, "reason": f"{type(e).__name__}: {e}"}
+            refill()
 
 
 def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: int | None = None,
@@ -123,14 +137,28 @@ def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: 
         on_start(result, len(todo))
     results = (_in_process(protocol, todo, run_dir, rerun) if workers == 1
                else _pooled(protocol, todo, run_dir, rerun, workers))
+    unwritten_in_a_row = 0
     try:
         for summary in results:
             result.counts[summary["outcome"]] = result.counts.get(summary["outcome"], 0) + 1
             if on_progress:
                 on_progress(summary, result)
+            if summary["outcome"] != UNWRITTEN:
+                unwritten_in_a_row = 0
+                continue
+            result.notes.append(f"{summary['trial_id']}: not written ({summary['reason']})")
+            unwritten_in_a_row += 1
+            if unwritten_in_a_row >= MAX_UNWRITTEN:
+                result.notes.append(f"stopped: {MAX_UNWRITTEN} trials in a row could not be written")
+                result.interrupted = True
+                results.close()
+                break
     except KeyboardInterrupt:
         # Leaving the pool's context waits for the few trials in flight (their files are written by the
         # workers, so nothing finished is lost); an interrupted in-process trial leaves only a temp file.
         result.interrupted = True
         results.close()
+    except BrokenProcessPool as e:
+        result.interrupted = True
+        result.notes.append(f"a worker process died ({e}); finished trials are kept: run again to resume")
     return result
