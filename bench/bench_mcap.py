@@ -10,7 +10,7 @@ the last posing 4 bodies), 6 events and one attachment, and prints (best of N, m
 * the same file content through the stock ``mcap.writer.Writer`` (zstd, 1 MiB chunks) with one
   ``add_message`` per message, payloads prepared in advance so that only the writer is timed;
 * `write_trial` (encode + write + fsync + rename), bytes per simulated second;
-* `read_meta`, `read_trial`, `check_trial`.
+* `read_meta`, `read_trial`, `check_trial` (deep, the default) and `check_trial(deep=False)`.
 """
 
 from __future__ import annotations
@@ -26,8 +26,10 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-from scooplab.log import foxglove, mcap_bulk
+from scooplab.log import foxglove
 from scooplab.log import mcap_io as mio
+from scooplab.log.mcap_messages import cdr_messages
+from scooplab.log.mcap_write import dumps
 from scooplab.log.trial_log import POSE_SUFFIXES, Body, Channel, Event, TrialLog
 
 RATE_HZ = 500.0
@@ -135,7 +137,7 @@ def stock_encode(log: TrialLog, channels: list, msgs: list) -> bytes:
     add = w.add_message
     for ci, seq, t, data in msgs:
         add(ids[ci], log_time=t, data=data, publish_time=t, sequence=seq)
-    w.add_metadata(mio.TRIAL_METADATA, {k: mio._dumps(v) for k, v in log.meta.items()})
+    w.add_metadata(mio.TRIAL_METADATA, {k: dumps(v) for k, v in log.meta.items()})
     for name, data in log.attachments.items():
         w.add_attachment(0, 0, name, "application/toml", data)
     w.finish()
@@ -178,7 +180,7 @@ def main() -> None:
         (k + 1, c.tick, np.round(c.time_s * 1e9).astype(np.uint64), c.time_s, c.values)
         for k, c in enumerate(log.channels.values())
     ]
-    fns["records"] = lambda: [mcap_bulk.cdr_messages(*args) for args in per_tick]
+    fns["records"] = lambda: [cdr_messages(*args) for args in per_tick]
     ms = best_ms(fns, args.reps)
     stock_ms = best_ms({"stock": lambda: stock_encode(log, channels, msgs)}, max(3, args.reps // 3))["stock"]
 
@@ -208,6 +210,7 @@ def main() -> None:
                 "meta": lambda: mio.read_meta(path),
                 "read": lambda: mio.read_trial(path),
                 "check": lambda: mio.check_trial(path),
+                "shallow": lambda: mio.check_trial(path, deep=False),
             },
             args.reps,
         )
@@ -221,7 +224,8 @@ def main() -> None:
     )
     print(f"read_meta   {io_ms['meta']:7.3f} ms")
     print(f"read_trial  {io_ms['read']:7.2f} ms")
-    print(f"check_trial {io_ms['check']:7.2f} ms")
+    print(f"check_trial {io_ms['check']:7.2f} ms (deep)")
+    print(f"check_trial {io_ms['shallow']:7.3f} ms (deep=False)")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """Tests of `scooplab.log.mcap_io`: bit-exact round trip, atomic writes, validity for the stock `mcap`
-reader, the Foxglove views, and hostile input (truncated, bit-flipped, random, empty, foreign files).
+reader, the Foxglove views, hostile input (truncated, bit-flipped, random, empty, foreign files), and
+what the fast `check_trial(deep=False)` does and does not catch.
 
 Every test works on a small synthetic trial (a few hundred ticks) so the module runs in a few seconds.
 """
@@ -8,7 +9,9 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import struct
+import zlib
 from collections import Counter
 from pathlib import Path
 
@@ -17,12 +20,14 @@ import pytest
 import zstandard
 from mcap.data_stream import ReadDataStream, RecordBuilder
 from mcap.reader import NonSeekingReader, make_reader
-from mcap.records import Chunk, Footer, MessageIndex, SummaryOffset
+from mcap.records import Chunk, ChunkIndex, Footer, MessageIndex, SummaryOffset
 from mcap.writer import CompressionType, Writer
 
-from scooplab.log import mcap_bulk
+from scooplab.log import mcap_check
+from scooplab.log import mcap_format as fmt
 from scooplab.log import mcap_io as mio
 from scooplab.log.mcap_io import LogError, channel_frames, check_trial, read_meta, read_trial, write_trial
+from scooplab.log.mcap_scan import iter_records
 from scooplab.log.trial_log import POSE_SUFFIXES, Body, Channel, Event, TrialLog
 
 RATE_HZ = 1000.0
@@ -130,7 +135,7 @@ def test_round_trip_many_small_chunks(tmp_path, log, compression):
     size = write_trial(path, log, compression=compression, chunk_bytes=4096)
     assert size == path.stat().st_size
     assert_same_log(log, read_trial(path))
-    assert check_trial(path) == (True, "")
+    assert check_trial(path) == check_trial(path, deep=False) == (True, "")
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()
     assert summary.statistics.chunk_count == len(summary.chunk_indexes) > 10
@@ -155,7 +160,7 @@ def test_read_meta_equals_meta_without_touching_chunks(good, log, monkeypatch):
         def __init__(self, *a, **k):
             raise AssertionError("read_meta decompressed a chunk")
 
-    monkeypatch.setattr(mio.zstandard, "ZstdDecompressor", NoInflate)
+    monkeypatch.setattr(zstandard, "ZstdDecompressor", NoInflate)
     assert read_meta(good) == log.meta
 
 
@@ -163,7 +168,7 @@ def test_empty_trial_round_trips(tmp_path):
     log = TrialLog({"trial_id": "nothing", "outcome": "aborted"})
     write_trial(tmp_path / "e.mcap", log)
     assert_same_log(log, read_trial(tmp_path / "e.mcap"))
-    assert check_trial(tmp_path / "e.mcap") == (True, "")
+    assert check_trial(tmp_path / "e.mcap") == check_trial(tmp_path / "e.mcap", deep=False) == (True, "")
 
 
 # ------------------------------------------------------------------------------------ file validity
@@ -202,7 +207,7 @@ def test_indexes_point_at_the_right_records(tmp_path, log):
         summary = make_reader(f).get_summary()
     total = 0
     for ci in summary.chunk_indexes:
-        assert data[ci.chunk_start_offset] == mcap_bulk.OP_CHUNK
+        assert data[ci.chunk_start_offset] == fmt.OP_CHUNK
         chunk = Chunk.read(
             ReadDataStream(io.BytesIO(data[ci.chunk_start_offset + 9 : ci.chunk_start_offset + ci.chunk_length]))
         )
@@ -211,14 +216,14 @@ def test_indexes_point_at_the_right_records(tmp_path, log):
         raw = zstandard.ZstdDecompressor().decompress(chunk.data)
         times = []
         for cid, offset in ci.message_index_offsets.items():
-            assert data[offset] == mcap_bulk.OP_MESSAGE_INDEX
+            assert data[offset] == fmt.OP_MESSAGE_INDEX
             (length,) = struct.unpack_from("<Q", data, offset + 1)
             index = MessageIndex.read(ReadDataStream(io.BytesIO(data[offset + 9 : offset + 9 + length])))
             assert index.channel_id == cid
             assert [t for t, _ in index.records] == sorted(t for t, _ in index.records)
             for t, at in index.records:
                 op, n, channel_id, _, log_time = struct.unpack_from("<BQHIQ", raw, at)
-                assert (op, channel_id, log_time) == (mcap_bulk.OP_MESSAGE, cid, t)
+                assert (op, channel_id, log_time) == (fmt.OP_MESSAGE, cid, t)
                 times.append(t)
             total += len(index.records)
         assert min(times) == ci.message_start_time and max(times) == ci.message_end_time
@@ -227,9 +232,9 @@ def test_indexes_point_at_the_right_records(tmp_path, log):
     assert total == summary.statistics.message_count
     # Summary offsets: each group starts with a record of its opcode and ends inside the summary.
     (summary_start, offsets_start) = struct.unpack_from("<QQ", data, len(data) - 8 - 20)
-    footer_at = len(data) - 8 - mcap_bulk.FOOTER_RECORD
+    footer_at = len(data) - 8 - fmt.FOOTER_RECORD
     groups = {}
-    for op, a, b in mcap_bulk.iter_records(data, offsets_start, footer_at):
+    for op, a, b in iter_records(data, offsets_start, footer_at):
         group = SummaryOffset.read(ReadDataStream(io.BytesIO(data[a:b])))
         assert op == 0x0E and data[group.group_start] == group.group_opcode
         assert summary_start <= group.group_start and group.group_start + group.group_length <= offsets_start
@@ -312,7 +317,7 @@ def test_reads_a_file_written_by_the_stock_writer(tmp_path, log):
             w.add_attachment(0, 0, name, "application/octet-stream", data)
         w.finish()
     assert_same_log(log, read_trial(path))
-    assert check_trial(path) == (True, "")
+    assert check_trial(path) == check_trial(path, deep=False) == (True, "")
 
 
 # ------------------------------------------------------------------------------------------ atomicity
@@ -324,7 +329,7 @@ def test_failed_write_leaves_no_file_and_no_temp(tmp_path, log, monkeypatch):
     def boom(fd):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(mio.os, "fsync", boom)  # the data is written, the sync fails
+    monkeypatch.setattr(os, "fsync", boom)  # the data is written, the sync fails
     with pytest.raises(LogError, match="No space left"):
         write_trial(path, log)
     assert list(tmp_path.iterdir()) == []
@@ -337,7 +342,7 @@ def test_failed_write_keeps_the_previous_file(tmp_path, log, monkeypatch):
     def interrupted(*args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(mio.os, "replace", interrupted)
+    monkeypatch.setattr(os, "replace", interrupted)
     with pytest.raises(KeyboardInterrupt):
         write_trial(path, log)
     assert path.read_bytes() == b"previous"
@@ -375,15 +380,18 @@ def test_unrepresentable_logs_raise_and_write_nothing(tmp_path, broken):
 # ------------------------------------------------------------------------------------- hostile input
 
 
-def assert_rejected(path: Path, allow_meta: dict | None = None) -> None:
-    """Every reader raises LogError (read_meta may also return the intact meta); check_trial says no."""
+def assert_rejected(path: Path, allow_meta: dict | None = None, shallow: bool = True) -> None:
+    """Every reader raises LogError (read_meta may also return the intact meta); check_trial says no,
+    and so does check_trial(deep=False) if `shallow` (else it may say either)."""
     with pytest.raises(LogError) as e:
         read_trial(path)
     assert str(path) in str(e.value) and "\n" not in str(e.value)
     with pytest.raises(LogError):
         channel_frames(path)
     ok, reason = check_trial(path)
-    assert not ok and str(path) in reason
+    assert not ok and str(path) in reason and "\n" not in reason
+    ok, reason = check_trial(path, deep=False)
+    assert not (shallow and ok) and (ok or str(path) in reason and "\n" not in reason)
     try:
         meta = read_meta(path)
     except LogError:
@@ -398,8 +406,8 @@ def assert_rejected(path: Path, allow_meta: dict | None = None) -> None:
         b"\0" * 4096,
         bytes(np.random.default_rng(1).integers(0, 256, 5000, dtype=np.uint8)),
         b"trial_id,outcome\nx,success\n" * 50,
-        mcap_bulk.MAGIC,
-        mcap_bulk.MAGIC * 10,
+        fmt.MAGIC,
+        fmt.MAGIC * 10,
     ],
     ids=["empty", "zeros", "random", "csv", "magic", "magics"],
 )
@@ -434,8 +442,9 @@ def test_bit_flips_are_detected(tmp_path, good, log):
         path = tmp_path / f"flip{pos}.mcap"
         path.write_bytes(flipped)
         # read_meta reads only footer, summary and the metadata record: a flip elsewhere is not its
-        # business, but it must never return altered metadata.
-        assert_rejected(path, allow_meta=log.meta)
+        # business, but it must never return altered metadata. Nor is a flip inside a chunk the
+        # shallow check's (see test_chunk_interior_bit_flip_needs_the_deep_check).
+        assert_rejected(path, allow_meta=log.meta, shallow=False)
 
 
 def test_forged_lengths_do_not_hang_or_explode(tmp_path, good):
@@ -458,14 +467,15 @@ def _without_summary(data: bytes) -> bytes:
     footer = Footer.read(ReadDataStream(io.BytesIO(data[-8 - 20 : -8])))
     builder = RecordBuilder()
     Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(builder)
-    return data[: footer.summary_start] + builder.end() + mcap_bulk.MAGIC
+    return data[: footer.summary_start] + builder.end() + fmt.MAGIC
 
 
 def test_file_without_summary_fails_check_but_reads(tmp_path, good, log):
     path = tmp_path / "nosummary.mcap"
     path.write_bytes(_without_summary(good.read_bytes()))
-    ok, reason = check_trial(path)
-    assert not ok and "summary" in reason
+    for deep in (True, False):
+        ok, reason = check_trial(path, deep=deep)
+        assert not ok and "summary" in reason
     assert read_meta(path) == log.meta  # falls back to a scan that skips the chunks
     assert_same_log(log, read_trial(path))
 
@@ -473,8 +483,9 @@ def test_file_without_summary_fails_check_but_reads(tmp_path, good, log):
 def test_missing_outcome_fails_check(tmp_path):
     path = tmp_path / "noout.mcap"
     write_trial(path, TrialLog({"trial_id": "x"}))
-    ok, reason = check_trial(path)
-    assert not ok and "outcome" in reason
+    for deep in (True, False):
+        ok, reason = check_trial(path, deep=deep)
+        assert not ok and "outcome" in reason
 
 
 def test_foreign_mcap_is_not_a_trial(tmp_path):
@@ -488,6 +499,138 @@ def test_foreign_mcap_is_not_a_trial(tmp_path):
     assert_rejected(path)
     with pytest.raises(LogError, match="not a scooplab trial"):
         read_meta(path)
+
+
+# --------------------------------------------------------------------- fast check (deep=False)
+
+
+@pytest.fixture(scope="module")
+def chunky(tmp_path_factory, log) -> Path:
+    """The trial in many small chunks, so that cuts and flips land around many chunk boundaries."""
+    path = tmp_path_factory.mktemp("mcap") / "chunky.mcap"
+    write_trial(path, log, chunk_bytes=8192)
+    return path
+
+
+def _layout(data: bytes) -> tuple[int, list, list]:
+    """(summary start, chunk indexes, metadata indexes) of a file, via the stock reader."""
+    summary = make_reader(io.BytesIO(data)).get_summary()
+    (summary_start,) = struct.unpack_from("<Q", data, len(data) - 8 - 20)
+    return summary_start, summary.chunk_indexes, summary.metadata_indexes
+
+
+@pytest.mark.parametrize("which", ["good", "chunky"])
+def test_truncation_at_any_cut_point_fails_the_shallow_check(tmp_path, request, which):
+    data = request.getfixturevalue(which).read_bytes()
+    n = len(data)
+    cuts = set(range(0, n, 53)) | set(range(64)) | set(range(n - 600, n))
+    summary_start, chunks, metadata = _layout(data)
+    for at in [summary_start, *(c.chunk_start_offset for c in chunks), *(m.offset for m in metadata)]:
+        cuts |= set(range(at - 16, at + 16))  # around every record the summary points at
+    path = tmp_path / "cut.mcap"
+    path.write_bytes(data)
+    for cut in sorted((c for c in cuts if 0 <= c < n), reverse=True):
+        os.truncate(path, cut)  # longest first: each cut shortens the previous one
+        ok, reason = check_trial(path, deep=False)
+        assert not ok and str(path) in reason, cut
+        assert not check_trial(path)[0], cut
+
+
+def test_corrupt_footer_summary_or_metadata_fails_the_shallow_check(tmp_path, good):
+    """Any one-bit flip in the footer, the summary, the start magic or the trial metadata record."""
+    data = good.read_bytes()
+    summary_start, _, metadata = _layout(data)
+    trial = next(m for m in metadata if m.name == "scooplab.trial")
+    rng = np.random.default_rng(5)
+    positions = list(range(len(data) - 8 - 29, len(data)))  # footer record and end magic: every byte
+    positions += list(range(trial.offset, trial.offset + trial.length))  # trial metadata: every byte
+    positions += list(range(9))  # start magic, header opcode
+    positions += rng.integers(summary_start, len(data) - 37, 400).tolist()
+    path = tmp_path / "flip.mcap"
+    path.write_bytes(data)
+    with open(path, "r+b") as f:
+        for pos in positions:
+            f.seek(pos)
+            f.write(bytes([data[pos] ^ 1 << int(rng.integers(0, 8))]))
+            f.flush()
+            ok, reason = check_trial(path, deep=False)
+            assert not ok and str(path) in reason, pos
+            assert not check_trial(path)[0], pos
+            f.seek(pos)
+            f.write(data[pos : pos + 1])
+    assert check_trial(path, deep=False) == (True, "")
+
+
+def test_chunk_interior_bit_flip_needs_the_deep_check(tmp_path, chunky, log):
+    """A flip inside compressed chunk data is invisible without decompressing: deep=True only."""
+    data = chunky.read_bytes()
+    _, chunks, _ = _layout(data)
+    rng = np.random.default_rng(9)
+    path = tmp_path / "flip.mcap"
+    for ci in chunks[:: max(1, len(chunks) // 10)]:
+        payload_start = ci.chunk_start_offset + ci.chunk_length - ci.compressed_size
+        for pos in rng.integers(payload_start, ci.chunk_start_offset + ci.chunk_length, 3).tolist():
+            flipped = bytearray(data)
+            flipped[pos] ^= 1 << int(rng.integers(0, 8))
+            path.write_bytes(flipped)
+            assert check_trial(path, deep=False) == (True, ""), pos
+            ok, reason = check_trial(path)
+            assert not ok and str(path) in reason, pos
+            assert read_meta(path) == log.meta
+
+
+def test_forged_index_fails_the_shallow_check(tmp_path, good):
+    """A summary that is self-consistent (CRC recomputed) but points at the wrong bytes."""
+    data = bytearray(good.read_bytes())
+    summary_start, chunks, _ = _layout(bytes(data))
+    ci = chunks[0]
+    builder = RecordBuilder()
+    ChunkIndex(**{**ci.__dict__, "chunk_start_offset": ci.chunk_start_offset - 1}).write(builder)
+    forged_index = builder.end()
+    builder = RecordBuilder()
+    ci.write(builder)
+    at = bytes(data).index(builder.end(), summary_start)
+    data[at : at + len(forged_index)] = forged_index
+    footer_at = len(data) - 8 - 29
+    crc = zlib.crc32(bytes(data[summary_start : footer_at + 25]))
+    struct.pack_into("<I", data, footer_at + 25, crc)
+    path = tmp_path / "forged.mcap"
+    path.write_bytes(data)
+    ok, reason = check_trial(path, deep=False)
+    assert not ok and "chunk" in reason
+    assert not check_trial(path)[0]
+
+
+def test_shallow_check_reads_little_and_inflates_nothing(good, monkeypatch):
+    class NoInflate:
+        def __init__(self, *a, **k):
+            raise AssertionError("the shallow check decompressed a chunk")
+
+    read = []
+    real_open = open
+
+    class Counting:
+        def __init__(self, f):
+            self.f = f
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.f.close()
+
+        def __getattr__(self, name):
+            return getattr(self.f, name)
+
+        def read(self, n=-1):
+            data = self.f.read(n)
+            read.append(len(data))
+            return data
+
+    monkeypatch.setattr(zstandard, "ZstdDecompressor", NoInflate)
+    monkeypatch.setattr(mcap_check, "open", lambda p, mode="r": Counting(real_open(p, mode)), raising=False)
+    assert check_trial(good, deep=False) == (True, "")
+    assert 0 < sum(read) < 0.2 * good.stat().st_size
 
 
 # -------------------------------------------------------------------------------------- frames, names

@@ -78,7 +78,7 @@ def pending(run_dir: Path, specs: list[TrialSpec]) -> tuple[list[TrialSpec], int
         if not path.exists():
             todo.append(spec)
             continue
-        ok, reason = check_trial(path)
+        ok, reason = check_trial(path, deep=False)  # ~1 ms: footer, summary, indexes, metadata CRC
         if ok:
             done += 1
             continue
