@@ -6,11 +6,11 @@ import math
 
 import pytest
 
+from scooplab.robots.encoder_pll import EncoderPLL
 from scooplab.robots.odrive_axis import (
     CONTROLLER_ERROR_OVERSPEED,
     AxisConfig,
     AxisController,
-    EncoderPLL,
     gimbal_shaft_torque,
     torque_from_voltage_limit,
     velocity_loop_sample_factor,
