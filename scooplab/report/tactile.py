@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from . import render
-from .reference import tactile_table1
+from .reference import TACTILE_TABLE1_COLUMNS, tactile_table1
 from .stats import chi2_2x2
 from .tactile_data import PAPER_SPEEDS_M_S, TABLE_LEADS_S, Counts, counts, prepare
 from .tactile_display import LATEX_HEADERS, display_table
@@ -29,17 +29,7 @@ from .tactile_findings import Finding, findings
 
 __all__ = ["Finding", "TABLE1_COLUMNS", "display_table", "figures", "findings", "table1", "tactile_report"]
 
-_SIM_COLUMNS = (
-    "offset_mm",
-    "speed_m_s",
-    "delay_ms",
-    "control_n",
-    "control_success_pct",
-    "reactive_n",
-    "reactive_success_pct",
-    "chi2",
-    "p_value",
-)
+_SIM_COLUMNS = TACTILE_TABLE1_COLUMNS  # the simulated values carry the paper CSV's names
 _PAPER_COLUMNS = tuple(f"paper_{c}" for c in _SIM_COLUMNS[3:]) + ("paper_p_text",)
 #: Columns of :func:`table1`, in order.
 TABLE1_COLUMNS = (
