@@ -188,3 +188,33 @@ def test_a_full_disk_stops_the_run_cleanly(tmp_path, monkeypatch):
     assert "No space left on device" in r.output and "5 trials in a row could not be written" in r.output
     assert "0 of 6 trials finished" in r.output
     assert not list((tmp_path / "run" / "trials").glob("*.mcap"))
+
+
+def test_stop_signal_stops_cleanly_and_the_same_command_resumes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from scooplab.log.mcap_io import check_trial
+    from tests.conftest import TINY
+
+    proto = tmp_path / "p.toml"
+    proto.write_text(TINY.replace("offset_mm = [0.0, 46.0]", "offset_mm = [0.0, 11.5, 23.0, 34.5, 46.0]"))
+    cmd = [sys.executable, "-m", "scooplab.cli", "run", str(proto), "-o", str(tmp_path / "run"), "-j", "2",
+           "--rerun", "none", "--no-report"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    trials = tmp_path / "run" / "trials"
+    deadline = time.time() + 60
+    while time.time() < deadline and len(list(trials.glob("*.mcap"))) < 2:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)  # what Ctrl-C or a scheduler sends
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130, out
+    assert "run the same command again to resume" in out and "Traceback" not in out
+    done = list(trials.glob("*.mcap"))
+    assert 2 <= len(done) < 15 and all(check_trial(p)[0] for p in done)
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert f"resuming: {len(done)} of 15 trials already finished" in again.stdout
+    assert len(list(trials.glob("*.mcap"))) == 15
