@@ -1,0 +1,431 @@
+"""Paper A's high-speed scooping (top-down), commanding the rig's own set points: ODrive and UR speedl.
+
+Followed, not copied: the authors' public script ``HKUST-RML/high_speed_scooping``,
+``script/scooping_primitives.py``, class ``HighSpeedScooping``:
+
+- ``initialize_pose``: the prescoop fingertip set points from the object geometry and the gripper tilt
+  (:func:`prescoop_points`), the prescoop gains per finger (``ddh.arm(pos_gain=..., BW=digits_speed)``);
+- ``simple_scoop``: record the thumb's a2, slam down with ``speedl([0, 0, -smack_vel], smack_acc)``, watch
+  ``right_a2 - a2_init > 0.3``; on collision set the scoop gains, command both tips to
+  ``digit_grasp_position`` (the right one with y negated), reverse the arm with
+  ``speedl([0, 0, lift_vel], v_collide^2 / (2 slow_dist))``; once the TCP's z speed is no longer negative set
+  the grasp gains; lift ``lift_dist`` from there and ``stopl(stop_acc)``.
+
+and the driver ``HKUST-RML/ddh_driver``, ``ddh_driver/gripper.py`` (``Gripper.arm`` defaults
+``vel_gain=1``; ``set_stiffness`` changes ``pos_gain`` only; ``right_a2``; ``ik_finger_tip`` /
+``ik_finger_pos``, which clamp the distal-joint distance to ``r_max = l1 + l2 - r_max_offset``) and
+``ddh_driver/actuator.py`` (``stiffness`` = ``controller.config.pos_gain``, ``bandwidth`` =
+``controller.config.input_filter_bandwidth``, ``theta`` setter -> ``controller.input_pos`` in turns).
+
+Roles (top-down scooping, as in the script): the left finger "L" is the *finger* (presses on the object),
+the right finger "R" the *thumb* (slides on the surface and penetrates under it); collision is watched on
+the thumb. The fingertip kinematics, frames and calibration are ``scooplab.robots.ddh``'s.
+
+What this adds to the script: a PRESCOOP phase that waits for the digits to settle on their set points
+before the slam (the script's blocking ``set_pose`` gave them that time), an approach deadline and a travel
+budget (no collision by then: ABORTED, arm stopped), and a lift closed on the measured TCP height instead of
+a sleep computed from the nominal profile.
+
+Observation used, per control tick: ``t`` (s); ``{axis}.pos`` (ODrive ``encoder.pos_estimate``, turns) and
+``{axis}.vel`` (turns/s) for the axes L0, L1, R0, R1; ``tcp.z`` (m, base frame, up) and ``tcp.vz`` (m/s).
+Command: ``COMMAND_FIELDS``, all floats, in that order.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import Any
+
+from scooplab.controllers.base import Controller
+from scooplab.params import Param
+from scooplab.robots import ddh
+
+AXES = ("L0", "L1", "R0", "R1")
+AXIS_FIELDS = ("input_pos", "pos_gain", "vel_gain", "bandwidth")
+ARM_FIELDS = ("arm.vx", "arm.vy", "arm.vz", "arm.acc")
+COMMAND_FIELDS: tuple[str, ...] = (
+    tuple(f"{a}.{f}" for a in AXES for f in AXIS_FIELDS) + ARM_FIELDS + ("phase",)
+)
+"""Per axis: ODrive ``controller.input_pos`` (turns), ``controller.config.pos_gain`` ((turn/s)/turn),
+``controller.config.vel_gain`` (Nm/(turn/s)), ``controller.config.input_filter_bandwidth`` (1/s); then the UR
+``speedL`` arguments: TCP velocity (m/s, base frame) and acceleration (m/s^2); then the phase code."""
+
+FINGER_SIDE = "L"   # top-down scooping: the left finger is the finger (scooping_primitives.initialize_pose)
+THUMB_SIDE = "R"    # ... and the right one the thumb, watched for the collision (simple_scoop: right_a2)
+
+# ddh_driver config (high_speed_scooping/config/ddh_scooping.yaml): r_max = l1 + l2 - r_max_offset; the driver's
+# ik_finger_pos silently clamps a distal-joint distance beyond it, so such targets are rejected here
+DRIVER_R_MAX_OFFSET_MM = 1.0
+DRIVER_R_MAX_MM = ddh.L1_MM + ddh.L2_MM - DRIVER_R_MAX_OFFSET_MM
+
+
+class ScoopPhase(IntEnum):
+    """Phases of a slam-and-grasp trial, logged as the command field ``phase`` (its integer code)."""
+
+    PRESCOOP = 0  # digits to their prescoop set points at the prescoop gains, arm still, waiting to settle
+    SLAM = 1      # arm down at smack_vel, watching a2 for the collision
+    SCOOP = 2     # collision: scoop gains, tips to the grasp position, arm reversing (a = v^2 / (2 slow_dist))
+    LIFT = 3      # TCP z speed no longer negative: grasp gains, lifting lift_dist
+    HOLD = 4      # lifted: arm stopped at stop_acc, grasp held
+    ABORTED = 5   # no collision within the deadline / travel budget, or digits never settled: arm stopped
+
+
+# --- geometry --------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PrescoopPoints:
+    """Prescoop fingertip set points (mm). Gripper frame and motor frames as in ``scooplab.robots.ddh``.
+
+    Attributes:
+        finger_gripper: (x, y) of the finger's tip F, gripper frame.
+        thumb_gripper: (x, y) of the thumb's tip T, gripper frame.
+        finger_motor: F in the left motor frame (the set point given to ``set_left_tip``).
+        thumb_motor: T in the right motor frame (the set point given to ``set_right_tip``).
+        finger_offset_mm: signed offset of F from the object's centre along the thumb's penetration axis
+            (which points from the scooping edge across the object), ``F_dist - object_length / 2``, mm; the
+            script sets the TCP to F and places it there (``initialize_pose``), so a scene does the same.
+    """
+
+    finger_gripper: tuple[float, float]
+    thumb_gripper: tuple[float, float]
+    finger_motor: tuple[float, float]
+    thumb_motor: tuple[float, float]
+    finger_offset_mm: float
+
+
+def prescoop_points(object_length_mm: float, gripper_tilt_deg: float, contact_distance_mm: float,
+                    finger_prescoop_position: float, thumb_prescoop_position: float,
+                    gripper_center: float) -> PrescoopPoints:
+    """Prescoop fingertip set points from the object geometry and the gripper tilt.
+
+    Follows ``scooping_primitives.HighSpeedScooping.initialize_pose`` (top-down case). With
+    ``F_dist = finger_prescoop_position L``, ``T_dist = thumb_prescoop_position L``,
+    ``center_dist = gripper_center L`` (L the object length; all measured from the scooping edge, paper A
+    Fig. 2 and the repository's ``media/HSS_gripper_parameters.png``), d the contact distance and theta the
+    tilt, the script places, in the gripper frame,
+
+        F = (d + (F_dist - center_dist) cos theta,  -(F_dist - center_dist) sin theta)
+        T = (d - (center_dist + T_dist) cos theta,   (center_dist + T_dist) sin theta)
+
+    i.e. both points on the support-surface line (at d from the gripper origin along the approach axis where
+    it crosses the centre line, tilted by theta), F at the finger's prescoop position and T at
+    ``T_dist`` beyond the scooping edge. Each then goes to its motor frame by subtracting
+    ``P_gripper_Motor{L,R}`` (= ``ddh.motor_from_gripper``). The object thickness plays no part: the script
+    reads ``object_thickness`` but never uses it.
+
+    Returns:
+        PrescoopPoints (mm).
+    """
+    length = object_length_mm
+    fg, tb, center = finger_prescoop_position * length, thumb_prescoop_position * length, gripper_center * length
+    s, c = math.sin(math.radians(gripper_tilt_deg)), math.cos(math.radians(gripper_tilt_deg))
+    f_g = (contact_distance_mm + (fg - center) * c, -(fg - center) * s)
+    t_g = (contact_distance_mm - (center + tb) * c, (center + tb) * s)
+    f_m = ddh.motor_from_gripper(*f_g, FINGER_SIDE)
+    t_m = ddh.motor_from_gripper(*t_g, THUMB_SIDE)
+    return PrescoopPoints(f_g, t_g, (f_m[0], f_m[1]), (t_m[0], t_m[1]), fg - length / 2)
+
+
+def tip_setpoint_turns(x_mm: float, y_mm: float, side: str) -> dict[str, float]:
+    """ODrive ``input_pos`` (turns) of both axes of finger ``side`` that put its fingertip at (x, y).
+
+    ``ddh.link_angles`` (main branch, the one the driver's ``Gripper.ik_finger_tip`` returns) then
+    ``ddh.turns_from_theta`` (the rig calibration, as ``Actuator.theta``'s setter).
+
+    Args:
+        x_mm, y_mm: fingertip target in the motor frame of ``side``, mm.
+        side: "L" or "R".
+
+    Returns:
+        {axis: turns} for the side's two axes, e.g. {"L0": ..., "L1": ...}.
+
+    Raises:
+        ValueError: the target is outside the finger's workspace, or needs the distal joint farther than the
+            driver's r_max (84 mm; ``ik_finger_pos`` would clamp it and so reach another point).
+    """
+    theta0, theta1 = ddh.link_angles(x_mm, y_mm, side)
+    r = math.hypot(*ddh.distal_joint(theta0, theta1))
+    if r > DRIVER_R_MAX_MM + 1e-9:
+        raise ValueError(
+            f"fingertip target ({x_mm:.6g}, {y_mm:.6g}) mm of finger {side} needs the distal joint at {r:.4g} mm "
+            f"from the motor axis, beyond the driver's r_max = {DRIVER_R_MAX_MM:g} mm (linkage nearly stretched)"
+        )
+    a0, a1 = ddh.SIDE_AXES[side]
+    return {a0: ddh.turns_from_theta(theta0, a0), a1: ddh.turns_from_theta(theta1, a1)}
+
+
+def finger_a2_deg(obs: dict[str, float], side: str) -> float:
+    """Half-opening a2 = |theta0 - theta1| / 2 (deg) of finger ``side`` from the encoder readings.
+
+    As the driver's ``Gripper.right_a2`` / ``left_a2`` (``link_to_a2`` of the calibrated link angles).
+    """
+    a0, a1 = ddh.SIDE_AXES[side]
+    theta0 = ddh.theta_from_turns(obs[f"{a0}.pos"], a0)
+    theta1 = ddh.theta_from_turns(obs[f"{a1}.pos"], a1)
+    return abs(theta0 - theta1) / 2.0
+
+
+# --- parameters ------------------------------------------------------------------------------------------------
+
+_CFG = ("the authors' hss_domino_fast.yaml (high_speed_scooping/config; shared/reference/scooping_configs.csv)")
+
+
+def safety_params(approach_travel_m: float = 0.25) -> dict[str, Param]:
+    """What the authors' script lacked: settle wait, approach deadline, travel budget (shared by both)."""
+    return {
+        "collision_threshold_deg": Param(
+            0.3, "collision when the watched a2 exceeds its value at slam start by more than this, deg; "
+            "simple_scoop's `a2_cur - a2_init > 0.3`", lo=0.01, hi=10.0),
+        "approach_timeout_s": Param(
+            5.0, "no collision this long after the slam started: abort, arm stopped, s; the script's "
+            "speedl(..., t=5) lets the arm stop after 5 s anyway", lo=0.05, hi=30.0),
+        "approach_travel_m": Param(
+            approach_travel_m, "no collision after the TCP went down this far from its height at slam start: "
+            "abort, m; default the authors' gripper_height (0.25 m, the gripper's start height above the table), "
+            "the arm still travels v^2 / (2 stop_acc) while stopping", lo=0.005, hi=1.0),
+        "settle_min_s": Param(
+            0.2, "the slam starts no sooner than this after the first tick (digits moving to their prescoop set "
+            "points), s; ours", lo=0.0, hi=10.0),
+        "settle_window_s": Param(
+            0.05, "and only once every axis |vel| stayed within settle_vel_turns_s this long, s; ours "
+            "(a single slow tick may be an overshoot's turning point)", lo=0.0, hi=5.0),
+        "settle_vel_turns_s": Param(
+            0.02, "axis speed that still counts as settled, turns/s; ours (the baseline a2 must not be read "
+            "while the digits move)", lo=0.0, hi=2.0),
+        "settle_timeout_s": Param(
+            3.0, "digits not settled this long after the first tick: abort, s; ours (digits_speed 5 settles "
+            "in about 1.2 s)", lo=0.0, hi=30.0),
+        "stop_acc_m_s2": Param(
+            5.0, "deceleration of the arm's stop (after the lift, at abort, while settling), m/s^2; the configs' "
+            "stop_acc, and stopl(5) on the script's error path", lo=0.1, hi=20.0),
+    }
+
+
+PARAMS: dict[str, Param] = {
+    "object_length_mm": Param(43.0, f"object length along the scooping direction, mm; object_length of {_CFG}",
+                              lo=1.0, hi=300.0),
+    "object_thickness_mm": Param(3.0, "object thickness, mm; object_thickness of the configs (read but unused by "
+                                 "the set points in the authors' initialize_pose; for scenes and reports)",
+                                 lo=0.05, hi=50.0),
+    "gripper_tilt_deg": Param(60.0, f"gripper tilt, deg: angle between the gripper's approach axis and the "
+                              f"surface (90 = normal to it; initialize_pose tilts the tool by rotate_xt(90 - tilt)); "
+                              f"gripper_tilt of {_CFG}", lo=0.0, hi=90.0),
+    "contact_distance_mm": Param(150.0, f"distance from the gripper frame to the surface when the fingertips "
+                                 f"touch it, mm; contact_distance of {_CFG}", lo=90.0, hi=170.0),
+    "finger_prescoop_position": Param(0.9, f"finger's prescoop point F_dist / object_length from the scooping "
+                                      f"edge, dimensionless; {_CFG}", lo=0.0, hi=2.0),
+    "thumb_prescoop_position": Param(0.2, f"thumb's prescoop point T_dist / object_length beyond the scooping "
+                                     f"edge, dimensionless; {_CFG}", lo=0.0, hi=2.0),
+    "gripper_center": Param(0.8, f"gripper centre line center_dist / object_length from the scooping edge, "
+                            f"dimensionless; {_CFG}", lo=0.0, hi=3.0),
+    "digits_speed": Param(100.0, f"ODrive input_filter_bandwidth of every axis, all phases, 1/s (higher = faster "
+                          f"digits; ddh.arm(BW=digits_speed)); {_CFG}", lo=0.1, hi=1000.0),
+    "finger_prescoop_stiffness": Param(30.0, f"finger (L) pos_gain before the slam, (turn/s)/turn; {_CFG}",
+                                       lo=0.0, hi=500.0),
+    "thumb_prescoop_stiffness": Param(60.0, f"thumb (R) pos_gain before the slam, (turn/s)/turn; {_CFG}",
+                                      lo=0.0, hi=500.0),
+    "finger_scoop_stiffness": Param(50.0, f"finger pos_gain from the collision, (turn/s)/turn; {_CFG}",
+                                    lo=0.0, hi=500.0),
+    "thumb_scoop_stiffness": Param(80.0, f"thumb pos_gain from the collision, (turn/s)/turn; {_CFG}",
+                                   lo=0.0, hi=500.0),
+    "finger_grasp_stiffness": Param(100.0, f"finger pos_gain once the arm moves up, (turn/s)/turn; {_CFG}",
+                                    lo=0.0, hi=500.0),
+    "thumb_grasp_stiffness": Param(100.0, f"thumb pos_gain once the arm moves up, (turn/s)/turn; {_CFG}",
+                                   lo=0.0, hi=500.0),
+    "digit_grasp_x_mm": Param(155.0, f"x of digit_grasp_position, the tips' set point from the collision, mm, "
+                              f"motor frame (both tips); {_CFG}", lo=0.0, hi=170.0),
+    "digit_grasp_y_mm": Param(45.0, f"y of digit_grasp_position, mm, left motor frame; the right tip gets -y "
+                              f"(simple_scoop: grasp_pos * [1, -1]); {_CFG}", lo=-170.0, hi=170.0),
+    "smack_vel_m_s": Param(0.47, f"slam speed, m/s, straight down; the slam's speedl acceleration is the same "
+                           f"number in m/s^2 (smack_acc = smack_vel in every config); smack_vel of {_CFG}",
+                           lo=0.01, hi=1.0),
+    "slow_dist_m": Param(0.02, f"braking distance after the collision, m: the arm reverses with a = v^2 / "
+                         f"(2 slow_dist), v the TCP z speed at detection; slow_dist of {_CFG}", lo=0.001, hi=0.2),
+    "lift_vel_m_s": Param(0.47, f"lift speed, m/s; lift_vel of {_CFG}", lo=0.01, hi=1.0),
+    "lift_dist_m": Param(0.22, f"lift, m, from where the TCP z speed turned non-negative to the start of the stop; "
+                         f"lift_dist of {_CFG}", lo=0.0, hi=1.0),
+    "vel_gain": Param(1.0, "ODrive vel_gain of every axis, all phases, Nm/(turn/s); the driver's Gripper.arm "
+                      "default (the script never changes it)", lo=0.0, hi=10.0),
+    **safety_params(),
+}
+
+
+# --- the sequence ------------------------------------------------------------------------------------------------
+
+class SlamSequence(Controller):
+    """Settle -> slam -> (collision on a2) -> close while reversing -> grasp gains when rising -> lift -> hold.
+
+    The sequence shared by scooping and direct pinch grasping. Subclasses say which digits are watched
+    (``_watched_a2``), the digit commands of each phase (``_digit_plan``), the slam speed (``_smack_vel``) and
+    the reversal's acceleration (``_reverse_acc``).
+    """
+
+    COMMAND_FIELDS = COMMAND_FIELDS
+    PHASES: type[IntEnum] = ScoopPhase
+
+    def reset(self) -> None:
+        super().reset()
+        self.phase = self.PHASES(ScoopPhase.PRESCOOP)
+        P = self.params
+        self._plan = self._digit_plan()  # {phase code: {axis field: value}} for the 16 digit fields
+        self._t0: float | None = None
+        self._t_still: float | None = None
+        self._t_slam = 0.0
+        self._z_slam = 0.0
+        self._a2_init = 0.0
+        self._z_stop = 0.0
+        self._acc_rev = 0.0
+        self._vel_up = float(P["lift_vel_m_s"])
+        self.collision: dict[str, float] | None = None
+
+    # hooks
+    def _digit_plan(self) -> dict[int, dict[str, float]]:
+        raise NotImplementedError
+
+    def _watched_a2(self, obs: dict[str, float]) -> float:
+        raise NotImplementedError
+
+    def _smack_vel(self) -> float:
+        return float(self.params["smack_vel_m_s"])
+
+    def _reverse_acc(self, vz_collide: float) -> float:
+        """simple_scoop: acc_slow = spd_collide^2 / (2 slow_dist)."""
+        return vz_collide**2 / (2.0 * self.params["slow_dist_m"])
+
+    # helpers
+    @staticmethod
+    def _digits(targets: dict[str, float], gains: dict[str, float], vel_gain: float,
+                bandwidth: float) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for a in AXES:
+            out[f"{a}.input_pos"] = float(targets[a])
+            out[f"{a}.pos_gain"] = float(gains[a])
+            out[f"{a}.vel_gain"] = float(vel_gain)
+            out[f"{a}.bandwidth"] = float(bandwidth)
+        return out
+
+    def _enter(self, code: ScoopPhase, t: float, **detail: Any) -> None:
+        self.set_phase(self.PHASES(int(code)), t, **detail)
+
+    def _abort(self, t: float, reason: str, **detail: Any) -> None:
+        self.events.append(("aborted", {"reason": reason, "t": t, **detail}))
+        self._enter(ScoopPhase.ABORTED, t, reason=reason)
+
+    def _settled(self, obs: dict[str, float], t: float) -> bool:
+        P = self.params
+        still = all(abs(obs[f"{a}.vel"]) <= P["settle_vel_turns_s"] for a in AXES)
+        if not still:
+            self._t_still = None
+            return False
+        if self._t_still is None:
+            self._t_still = t
+        return t - self._t_still >= P["settle_window_s"] - 1e-12
+
+    def step(self, obs: dict[str, float]) -> dict[str, float]:
+        t = float(obs["t"])
+        P = self.params
+        code = int(self.phase)
+        if code == ScoopPhase.PRESCOOP:
+            if self._t0 is None:
+                self._t0 = t
+            settled = self._settled(obs, t)
+            if settled and t - self._t0 >= P["settle_min_s"] - 1e-12:
+                # simple_scoop: a2_init read just before the slam's speedl
+                self._a2_init = self._watched_a2(obs)
+                self._t_slam, self._z_slam = t, float(obs["tcp.z"])
+                self._enter(ScoopPhase.SLAM, t, a2_init_deg=self._a2_init, tcp_z=self._z_slam)
+            elif t - self._t0 >= P["settle_timeout_s"]:
+                self._abort(t, "digits_not_settled")
+        elif code == ScoopPhase.SLAM:
+            a2 = self._watched_a2(obs)
+            z = float(obs["tcp.z"])
+            if a2 - self._a2_init > P["collision_threshold_deg"]:
+                vz = float(obs["tcp.vz"])
+                # the script falls back to -smack_vel when get_tcp_speed() reads 0.0; a non-negative reading
+                # mid-slam is as implausible, so it gets the same fallback
+                v_used = vz if vz < 0.0 else -self._smack_vel()
+                self._acc_rev = self._reverse_acc(v_used)
+                self.collision = {"a2_deg": a2, "a2_init_deg": self._a2_init, "t": t, "tcp_vz": vz,
+                                  "tcp_z": z, "reverse_acc_m_s2": self._acc_rev}
+                self.events.append(("collision_detected", dict(self.collision)))
+                self._enter(ScoopPhase.SCOOP, t)
+            elif t - self._t_slam >= P["approach_timeout_s"]:
+                self._abort(t, "approach_timeout", t_slam=self._t_slam)
+            elif self._z_slam - z > P["approach_travel_m"]:
+                self._abort(t, "approach_travel", travel_m=self._z_slam - z)
+        elif code == ScoopPhase.SCOOP:
+            # simple_scoop: `while get_tcp_speed()[2] < 0: continue`, then the grasp stiffness
+            if float(obs["tcp.vz"]) >= 0.0:
+                self._z_stop = float(obs["tcp.z"])
+                self._enter(ScoopPhase.LIFT, t, tcp_z=self._z_stop)
+        elif code == ScoopPhase.LIFT:
+            lifted = float(obs["tcp.z"]) - self._z_stop
+            if lifted >= P["lift_dist_m"]:
+                self._enter(ScoopPhase.HOLD, t, lifted_m=lifted)
+        return self._command()
+
+    def _command(self) -> dict[str, float]:
+        code = int(self.phase)
+        cmd = dict(self._plan[code])
+        if code == ScoopPhase.SLAM:
+            v = self._smack_vel()
+            vz, acc = -v, v  # speedl([0, 0, -smack_vel], smack_acc) with smack_acc = smack_vel
+        elif code in (ScoopPhase.SCOOP, ScoopPhase.LIFT):
+            vz, acc = self._vel_up, self._acc_rev  # speedl([0, 0, lift_vel], acc_slow)
+        else:
+            vz, acc = 0.0, float(self.params["stop_acc_m_s2"])  # stopl(stop_acc)
+        cmd["arm.vx"] = 0.0
+        cmd["arm.vy"] = 0.0
+        cmd["arm.vz"] = float(vz)
+        cmd["arm.acc"] = float(acc)
+        cmd["phase"] = float(code)
+        return cmd
+
+
+class Scooping(SlamSequence):
+    """Top-down high-speed scooping (paper A; ``scooping_primitives.HighSpeedScooping.simple_scoop``).
+
+    After ``reset`` (run by the constructor), ``prescoop`` holds the :class:`PrescoopPoints` of the current
+    parameters; ``setpoints()`` the digits' set points in turns. Both raise ValueError at construction for a
+    parameter set whose tips are out of reach, before any tick.
+    """
+
+    name = "scooping"
+    PARAMS = PARAMS
+    PHASES = ScoopPhase
+
+    def setpoints(self) -> dict[str, dict[str, float]]:
+        """{"prescoop": {axis: turns}, "grasp": {axis: turns}}; raises ValueError for unreachable targets."""
+        P = self.params
+        pts = prescoop_points(P["object_length_mm"], P["gripper_tilt_deg"], P["contact_distance_mm"],
+                              P["finger_prescoop_position"], P["thumb_prescoop_position"], P["gripper_center"])
+        self.prescoop = pts
+        gx, gy = P["digit_grasp_x_mm"], P["digit_grasp_y_mm"]
+        pre = {**tip_setpoint_turns(*pts.finger_motor, FINGER_SIDE), **tip_setpoint_turns(*pts.thumb_motor,
+                                                                                          THUMB_SIDE)}
+        grasp = {**tip_setpoint_turns(gx, gy, FINGER_SIDE), **tip_setpoint_turns(gx, -gy, THUMB_SIDE)}
+        return {"prescoop": pre, "grasp": grasp}
+
+    def _gains(self, stage: str) -> dict[str, float]:
+        f, th = self.params[f"finger_{stage}_stiffness"], self.params[f"thumb_{stage}_stiffness"]
+        fa, ta = ddh.SIDE_AXES[FINGER_SIDE], ddh.SIDE_AXES[THUMB_SIDE]
+        return {fa[0]: f, fa[1]: f, ta[0]: th, ta[1]: th}
+
+    def _digit_plan(self) -> dict[int, dict[str, float]]:
+        P = self.params
+        sp = self.setpoints()
+        vg, bw = P["vel_gain"], P["digits_speed"]
+        pre = self._digits(sp["prescoop"], self._gains("prescoop"), vg, bw)
+        scoop = self._digits(sp["grasp"], self._gains("scoop"), vg, bw)
+        grasp = self._digits(sp["grasp"], self._gains("grasp"), vg, bw)
+        S = ScoopPhase
+        return {S.PRESCOOP: pre, S.SLAM: pre, S.ABORTED: pre, S.SCOOP: scoop, S.LIFT: grasp, S.HOLD: grasp}
+
+    def _watched_a2(self, obs: dict[str, float]) -> float:
+        return finger_a2_deg(obs, THUMB_SIDE)
+
+
+__all__ = ["AXES", "COMMAND_FIELDS", "PARAMS", "PrescoopPoints", "Scooping", "ScoopPhase", "SlamSequence",
+           "finger_a2_deg", "prescoop_points", "safety_params", "tip_setpoint_turns"]
