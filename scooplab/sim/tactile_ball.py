@@ -65,9 +65,10 @@ PARAMS: dict[str, Param] = {
                                lo=0.0, hi=1e4),
     "phalanx_mass_kg": Param(0.02, "mass of each phalanx, kg (printed link with tendon)", lo=1e-3, hi=1.0),
     "joint_speed_rad_s": Param(3.5, "closing target velocity of each joint, rad/s. The paper gives none; "
-                               "calibrated once, globally, so that the predictive controller's best lead "
-                               "window (0.10-0.23 s, 18-trial sweep at 2.5, 3.5 rad/s) centres on the paper's "
-                               "0.17 s optimum", lo=0.1, hi=100.0),
+                               "chosen once, globally, from a coarse 3-offset sweep at 2.5 and 3.5 rad/s whose "
+                               "best lead window straddled the paper's 0.17 s. The full fig3.toml sweep puts "
+                               "this plant's optimum at 0.10 s (plateau 0.06-0.14 s; 69 % at 0.17 s)",
+                               lo=0.1, hi=100.0),
     "joint_ramp_s": Param(0.02, "time for a joint's target velocity to ramp up to joint_speed, s (keeps "
                           "the start-up torque below the sequencing threshold)", lo=0.0, hi=1.0),
     "joint_torque_max_n_m": Param(0.6, "actuator torque limit per joint, N m (about 10 N at the proximal "
