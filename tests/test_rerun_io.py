@@ -179,9 +179,8 @@ def test_entity_paths(written: tuple[Path, int, TrialLog]) -> None:
     by_entity, _ = read_rrd(written[0])
     expected = {
         "world",
-        "world/ball",
-        "world/box_a",
-        "world/box_b",
+        "world/spheres",
+        "world/boxes",
         "plots/obs/ball",
         "plots/obs/gripper",
         "plots/cmd/u0",
@@ -197,7 +196,7 @@ def test_entity_paths(written: tuple[Path, int, TrialLog]) -> None:
 def test_timelines_and_downsampled_rows(written: tuple[Path, int, TrialLog]) -> None:
     path, _, log = written
     by_entity, _ = read_rrd(path)
-    for entity in ("plots/obs/ball", "plots/cmd/u1", "world/ball", "world/box_b"):
+    for entity in ("plots/obs/ball", "plots/cmd/u1", "world/spheres", "world/boxes"):
         chunks = by_entity[entity]
         for c in chunks:
             if not c.is_static:
@@ -220,18 +219,21 @@ def test_scene(written: tuple[Path, int, TrialLog]) -> None:
     path, _, log = written
     by_entity, _ = read_rrd(path)
     assert "ViewCoordinates:xyz" in static_columns(by_entity["world"])
-    assert "Ellipsoids3D:half_sizes" in static_columns(by_entity["world/ball"])
-    assert "Boxes3D:half_sizes" in static_columns(by_entity["world/box_a"])
+    assert "Ellipsoids3D:half_sizes" in static_columns(by_entity["world/spheres"])
+    assert "Boxes3D:half_sizes" in static_columns(by_entity["world/boxes"])
+    (static,) = [c for c in by_entity["world/boxes"] if c.is_static]
+    labels = static.to_record_batch().column("Boxes3D:labels").flatten().to_pylist()
+    assert labels == ["box_a", "box_b"]  # one instance per body, in geometry order
 
     poses = log.channels["truth_poses"]
-    chunks = by_entity["world/box_a"]
+    chunks = by_entity["world/boxes"]
     ticks = column(chunks, "tick")
     cols = [poses.fields.index(f) for f in _pose_fields("box_a")]
     expected = poses.values[np.ix_(ticks, cols)]
-    translation = column(chunks, "Transform3D:translation").reshape(-1, 3)
-    quaternion = column(chunks, "Transform3D:quaternion").reshape(-1, 4)
-    # Rerun stores translations and quaternions as float32.
-    np.testing.assert_allclose(translation, expected[:, :3], atol=1e-6)
+    centers = column(chunks, "Boxes3D:centers").reshape(len(ticks), 2, 3)[:, 0]
+    quaternion = column(chunks, "Boxes3D:quaternions").reshape(len(ticks), 2, 4)[:, 0]
+    # Rerun stores centres and quaternions as float32.
+    np.testing.assert_allclose(centers, expected[:, :3], atol=1e-6)
     np.testing.assert_allclose(quaternion, expected[:, 3:], atol=1e-6)
 
 
@@ -259,7 +261,7 @@ def test_max_rate_limits_samples(tmp_path: Path) -> None:
         write_rrd(path, log, max_rate_hz=rate)
         by_entity, _ = read_rrd(path)
         rows[rate] = temporal_rows(by_entity["plots/obs/ball"])
-        assert temporal_rows(by_entity["world/ball"]) == rows[rate]
+        assert temporal_rows(by_entity["world/spheres"]) == rows[rate]
     assert rows[10.0] <= max_rows(10.0, duration)
     assert rows[100.0] <= max_rows(100.0, duration)
     assert rows[333.0] <= max_rows(333.0, duration)
@@ -364,6 +366,6 @@ def test_awkward_names(tmp_path: Path) -> None:
     path = tmp_path / "odd.rrd"
     write_rrd(path, log)
     by_entity, _ = read_rrd(path)
-    assert {"world/arm.link\\ 1", "plots/my\\ chan/f\\ x", "plots/my\\ chan/a\\/b"} <= set(by_entity)
-    assert "Cylinders3D:radii" in static_columns(by_entity["world/arm.link\\ 1"])
-    assert temporal_rows(by_entity["world/arm.link\\ 1"]) == n
+    assert {"world/cylinders", "plots/my\\ chan/f\\ x", "plots/my\\ chan/a\\/b"} <= set(by_entity)
+    assert "Cylinders3D:radii" in static_columns(by_entity["world/cylinders"])
+    assert temporal_rows(by_entity["world/cylinders"]) == n

@@ -7,9 +7,9 @@ write, which matters because one is written per trial, inside worker processes.
 Layout of the recording (entity paths):
 
 * ``world`` - static `ViewCoordinates` (right-handed, z up).
-* ``world/<body>`` - one static primitive per `Body` in ``log.geometry`` (sphere, box, cylinder), posed over
-  time by a `Transform3D` column built from the pose channel (``"truth_poses"``). No pose channel: no
-  3D scene.
+* ``world/boxes``, ``world/spheres``, ``world/cylinders`` - every `Body` of ``log.geometry`` as one instance
+  of its shape's entity (labelled with the body's name), posed over time by per-instance centres and
+  quaternions from the pose channel (``"truth_poses"``). No pose channel: no 3D scene.
 * ``plots/<channel>/<group>`` - one multi-series `Scalars` entity per field group of every other channel
   (fields sharing the name before '[' or '.': ``q[0..5]`` -> ``plots/obs/q``, ``ball.vx`` -> ``plots/truth/ball``),
   its series named after the fields.
@@ -266,64 +266,58 @@ def _send_channel(rec: rr.RecordingStream, name: str, ch: Channel, max_rate_hz: 
         rec.send_columns(entity, indexes=indexes, columns=rr.Scalars.columns(scalars=block))
 
 
+_SHAPE_ENTITIES = {"box": "boxes", "sphere": "spheres", "cylinder": "cylinders"}
+
+
 def _send_scene(rec: rr.RecordingStream, bodies: Sequence[Body], poses: Channel, max_rate_hz: float) -> None:
-    """Static primitives under world/<body>, posed over time by Transform3D columns."""
+    """All bodies of one shape in one entity (world/boxes, world/spheres, world/cylinders).
+
+    Static sizes, colours and labels (the body names) per instance; per-instance centres and orientations
+    over time from the pose channel, in one `send_columns` per shape. One entity per shape rather than one
+    per body: each entity costs Rerun ~2 kB of framing and a call, and a hand alone has a dozen boxes.
+    Bodies without pose fields (fixed furniture) stay at the world origin.
+    """
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     idx = downsample_indices(poses.time_s, max_rate_hz)
     indexes = _indexes(poses, idx)
     column_of = {f: j for j, f in enumerate(poses.fields)}
+    by_shape: dict[str, list[Body]] = {}
     for body in bodies:
-        entity = f"world/{_entity_part(body.name)}"
-        primitive = _primitive(body)
-        if primitive is None:
+        if body.shape not in _SHAPE_ENTITIES:
             _LOG.warning("rerun_io: body %r has unknown shape %r; not drawn", body.name, body.shape)
             continue
-        rec.log(entity, primitive, static=True)
-        cols = [column_of.get(f"{body.name}.{s}") for s in ("px", "py", "pz", "qx", "qy", "qz", "qw")]
-        if any(c is None for c in cols):
-            # Fixed bodies (floor, table) may have no pose fields: they stay at the world origin.
-            _LOG.debug("rerun_io: no pose fields for body %r in %r", body.name, POSE_CHANNEL)
-            continue
-        pose = poses.values[np.ix_(idx, cols)]
-        rec.send_columns(
-            entity,
-            indexes=indexes,
-            columns=rr.Transform3D.columns(
-                translation=np.ascontiguousarray(pose[:, 0:3], dtype=np.float64),
-                quaternion=np.ascontiguousarray(pose[:, 3:7], dtype=np.float64),  # x, y, z, w
-            ),
-        )
+        by_shape.setdefault(body.shape, []).append(body)
+    for shape, group in by_shape.items():
+        entity = f"world/{_SHAPE_ENTITIES[shape]}"
+        rec.log(entity, _primitives(shape, group), static=True)
+        pose = np.zeros((len(idx), len(group), 7))
+        pose[:, :, 6] = 1.0  # identity orientation for bodies without pose fields
+        for k, body in enumerate(group):
+            cols = [column_of.get(f"{body.name}.{s}") for s in ("px", "py", "pz", "qx", "qy", "qz", "qw")]
+            if any(c is None for c in cols):
+                _LOG.debug("rerun_io: no pose fields for body %r in %r", body.name, POSE_CHANNEL)
+                continue
+            pose[:, k, :] = poses.values[np.ix_(idx, cols)]
+        archetype = {"box": rr.Boxes3D, "sphere": rr.Ellipsoids3D, "cylinder": rr.Cylinders3D}[shape]
+        columns = archetype.columns(
+            centers=np.ascontiguousarray(pose[:, :, 0:3].reshape(-1, 3)),
+            quaternions=np.ascontiguousarray(pose[:, :, 3:7].reshape(-1, 4)),  # x, y, z, w
+        ).partition([len(group)] * len(idx))
+        rec.send_columns(entity, indexes=indexes, columns=columns)
 
 
-def _primitive(body: Body) -> Any:
-    """The Rerun archetype drawing `body` in its own frame, or None for an unknown shape."""
-    rgba = np.round(np.clip(np.asarray(body.rgba, dtype=np.float64), 0.0, 1.0) * 255).astype(np.uint8)
-    solid = rr.components.FillMode.Solid
-    size = [float(s) for s in body.size]
-    if body.shape == "sphere":
-        r = size[0]
-        return rr.Ellipsoids3D(
-            half_sizes=[[r, r, r]], colors=[rgba], fill_mode=solid, labels=[body.name], show_labels=False
-        )
-    if body.shape == "box":
-        return rr.Boxes3D(
-            half_sizes=[[s / 2.0 for s in size[:3]]],
-            colors=[rgba],
-            fill_mode=solid,
-            labels=[body.name],
-            show_labels=False,
-        )
-    if body.shape == "cylinder":
-        # Cylinders3D is centred on the origin with its axis along z, as `Body` defines it.
-        return rr.Cylinders3D(
-            radii=[size[0]],
-            lengths=[size[1]],
-            colors=[rgba],
-            fill_mode=solid,
-            labels=[body.name],
-            show_labels=False,
-        )
-    return None
+def _primitives(shape: str, group: Sequence[Body]) -> Any:
+    """The static part of one shape's entity: sizes, colours, names (one instance per body)."""
+    rgba = [np.round(np.clip(np.asarray(b.rgba, dtype=np.float64), 0.0, 1.0) * 255).astype(np.uint8) for b in group]
+    common = {"colors": rgba, "fill_mode": rr.components.FillMode.Solid, "labels": [b.name for b in group],
+              "show_labels": False}
+    if shape == "sphere":
+        return rr.Ellipsoids3D(half_sizes=[[float(b.size[0])] * 3 for b in group], **common)
+    if shape == "box":
+        return rr.Boxes3D(half_sizes=[[float(s) / 2.0 for s in b.size[:3]] for b in group], **common)
+    # Cylinders3D is centred on the origin with its axis along z, as `Body` defines it.
+    return rr.Cylinders3D(radii=[float(b.size[0]) for b in group], lengths=[float(b.size[1]) for b in group],
+                          **common)
 
 
 def _send_events(rec: rr.RecordingStream, events: Sequence[Event]) -> None:
