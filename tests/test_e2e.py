@@ -218,3 +218,16 @@ def test_stop_signal_stops_cleanly_and_the_same_command_resumes(tmp_path):
     assert again.returncode == 0, again.stdout + again.stderr
     assert f"resuming: {len(done)} of 15 trials already finished" in again.stdout
     assert len(list(trials.glob("*.mcap"))) == 15
+
+
+def test_rerun_recordings_pass_the_viewers_own_verifier(tiny_run):
+    import subprocess
+    import sys
+
+    run_dir, _ = tiny_run
+    recordings = sorted((run_dir / "trials").glob("*.rrd"))
+    assert recordings, "the tiny run writes recordings for its failures"
+    r = subprocess.run([sys.executable, "-m", "rerun", "rrd", "verify", *map(str, recordings)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "verified without error" in r.stdout + r.stderr
