@@ -7,7 +7,7 @@ Prints:
 * MCAP bytes per simulated trial-second and Rerun bytes per trial;
 * report time over the run's logs, and the extrapolated end-to-end time of protocols/tactile/table1.toml.
 
-Usage: python bench/bench_run.py [--trials N]
+Usage: python bench/bench_run.py [--trials N] [--report-run RUN_DIR]
 """
 
 from __future__ import annotations
@@ -37,6 +37,8 @@ def sample(protocol, n: int, seed: int = 0):
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=48)
+    ap.add_argument("--report-run", type=Path, default=None,
+                    help="also time `scooplab report` over this existing run directory (e.g. a full table1 run)")
     args = ap.parse_args()
     table1 = load(embedded_protocol("tactile/table1.toml"))
     specs = sample(table1, args.trials)
@@ -89,9 +91,16 @@ def main() -> None:
     print(f"MCAP                 {mcap_bytes / sim_s / 1e3:.1f} kB per simulated trial-second "
           f"({mcap_bytes / n / 1e3:.0f} kB/trial)")
     print(f"Rerun                {rrd_bytes / n / 1e3:.0f} kB per trial")
-    print(f"report               {t_report:.2f} s over {n} trials")
+    print(f"report               {t_report:.2f} s over {n} trials (mostly the fixed cost of the figures)")
     print(f"table1.toml          {total} trials: extrapolated {total * per_trial_j2 / 60:.1f} min with -j2 "
-          f"(+ report ~{t_report / n * total:.0f} s if it scales linearly)")
+          f"at this sample's pooled rate")
+    if args.report_run is not None:
+        from scooplab import report as rep
+
+        t0 = time.perf_counter()
+        rep.build(args.report_run, "table", None)
+        n_run = len(list((args.report_run / "trials").glob("*.mcap")))
+        print(f"report over run      {time.perf_counter() - t0:.1f} s for {n_run} trials ({args.report_run})")
 
 
 if __name__ == "__main__":
