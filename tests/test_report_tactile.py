@@ -242,3 +242,16 @@ def test_findings_with_sweep(tmp_path):
     path = fig3_success_vs_initiation(trials, tmp_path / "fig3_success_vs_initiation.png")
     assert path is not None and path.read_bytes()[:4] == b"\x89PNG"
     assert fig3_success_vs_initiation(small_run(with_sweep_lead=False), tmp_path / "none.png") is None
+
+
+@pytest.mark.parametrize("slow_low_success, expected", [(45, True), (10, False)])
+def test_fig5c_dip_must_be_a_high_speed_effect(slow_low_success, expected):
+    t = Trials()
+    for speed in (SLOW, MID):
+        t.add("reactive", speed, 0.0, success=slow_low_success, failure=50 - slow_low_success)
+        t.add("reactive", speed, 23.0, success=48, failure=2)
+    t.add("reactive", FAST, 0.0, success=10, failure=40)
+    t.add("reactive", FAST, 23.0, success=48, failure=2)
+    df = t.frame()
+    (dip,) = [f for f in findings(df, table1(df)) if "Fig. 5c" in f.claim]
+    assert dip.reproduced is expected

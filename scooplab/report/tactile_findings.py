@@ -285,24 +285,26 @@ def _f_speed_optima(d: pd.DataFrame, leads: list[float], sweep: bool) -> Finding
 
 
 def _f_reactive_high_speed(d: pd.DataFrame, ref: pd.DataFrame) -> Finding:
-    claim = "Reactive success drops at low offsets at the highest speed (Fig. 5c)"
+    claim = "Reactive success drops at low offsets at the highest speed only (Fig. 5c)"
     top = max(PAPER_SPEEDS_M_S)
     r = d[(d["controller"] == "reactive") & ((d["speed"] - top).abs() < 1e-3)]
     low = counts(r[_abs_off(r) <= 11.5 + _EPS])
     mid = counts(r[(_abs_off(r) >= 23 - _EPS) & (_abs_off(r) <= 34.5 + _EPS)])
     if not (low.n and mid.n):
         return _not_measured(claim, f"needs reactive trials at {top} m/s, |offset| <= 11.5 and 23-34.5 mm")
-    ok = low.rate < mid.rate and _significant(low, mid)
+    slower = counts(d[(d["controller"] == "reactive") & (d["speed"] < top - 1e-3) & (_abs_off(d) <= 11.5 + _EPS)])
+    # The paper's point is a high-speed effect (rebound across the centre line): at the slower speeds the
+    # same offsets still succeed, so a drop at every speed is a different finding.
+    ok = low.rate < mid.rate and _significant(low, mid) and (not slower.n or slower.pct >= SUCCEEDS_PCT)
     paper = _cmp_text(
         "<= 11 mm",
         _paper_pool(ref, "reactive", None, {0, 11}, [top]),
         "23-34 mm",
         _paper_pool(ref, "reactive", None, {23, 34}, [top]),
     )
-    slower = d[(d["controller"] == "reactive") & (d["speed"] < top - 1e-3) & (_abs_off(d) <= 11.5 + _EPS)]
     detail = (
-        f"criterion: lower at |offset| <= 11.5 mm than at 23-34.5 mm, p < 0.05; slower speeds at <= 11.5 mm: "
-        f"{counts(slower).describe()}; paper: {paper}"
+        f"criterion: lower at |offset| <= 11.5 mm than at 23-34.5 mm, p < 0.05, while the slower speeds still "
+        f"succeed there (>= {SUCCEEDS_PCT:.0f} %); slower speeds at <= 11.5 mm: {slower.describe()}; paper: {paper}"
     )
     return Finding(claim, _cmp_text("|offset| <= 11.5 mm", low, "23-34.5 mm", mid), bool(ok), detail)
 

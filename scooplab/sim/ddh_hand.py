@@ -124,6 +124,8 @@ class DDHHand:
         cfg = AxisConfig(phase_resistance_ohm=P["motor_phase_resistance_ohm"])
         self.axes = {a: AxisController(cfg, dt) for a in AXIS_ORDER}
         self._dir = {a: ddh.MOTOR_DIR[a] for a in AXIS_ORDER}
+        # turns = dir (theta - link_offset) / 360 + offset, inlined (ddh.turns_from_theta goes through numpy)
+        self._cal = {a: (ddh.MOTOR_DIR[a], ddh.LINK_OFFSET_DEG[a], ddh.MOTOR_OFFSET_TURNS[a]) for a in AXIS_ORDER}
         pos, _ = self.motor_turns()
         for a in AXIS_ORDER:
             self.axes[a].reset(pos[a])
@@ -165,10 +167,11 @@ class DDHHand:
             motor = (0.0, ddh.MOTOR_Y_MM[side] * MM, 0.0)
             # Two proximal links on the motor axis; the rotor inertia sits on each.
             inert_p = (i_prox * 0.1 + 1e-7, i_prox + j_rotor, i_prox + j_rotor)
+            # (listed depth first: PyBullet numbers the links of createMultiBody in DFS order)
             p0 = link(m_link, -1, motor, self.palm + 1, p.JOINT_REVOLUTE, (0, 0, 1), (l1 / 2, 0, 0), inert_p)
-            p1 = link(m_link, -1, motor, self.palm + 1, p.JOINT_REVOLUTE, (0, 0, 1), (l1 / 2, 0, 0), inert_p)
             d0 = link(m_link, -1, (l1, 0, 0), p0 + 1, p.JOINT_REVOLUTE, (0, 0, 1), (l2 / 2, 0, 0),
                       (i_dist * 0.1 + 1e-8, i_dist, i_dist))
+            p1 = link(m_link, -1, motor, self.palm + 1, p.JOINT_REVOLUTE, (0, 0, 1), (l1 / 2, 0, 0), inert_p)
             # The digit: distal link box, fingertip bar at gamma, and (thumb) a flat face at beta at the tip.
             tx, ty = g["tip"]
             q = g["q"][0]
@@ -246,8 +249,9 @@ class DDHHand:
         states = self._p.getJointStates(self.body, self._motor_list)
         pos, vel = {}, {}
         for a, st in zip(AXIS_ORDER, states, strict=True):
-            pos[a] = ddh.turns_from_theta(math.degrees(st[0]), a)
-            vel[a] = self._dir[a] * st[1] / (2.0 * math.pi)
+            d, lo, off = self._cal[a]
+            pos[a] = d * (math.degrees(st[0]) - lo) / 360.0 + off
+            vel[a] = d * st[1] / (2.0 * math.pi)
         return pos, vel
 
     def carriage_state(self) -> tuple[list[float], list[float]]:
@@ -314,8 +318,8 @@ class DDHHand:
                                     forces=self.carriage_force)
         torques = []
         for a, st in zip(AXIS_ORDER, states[3:], strict=True):
-            d = self._dir[a]
-            turns = ddh.turns_from_theta(math.degrees(st[0]), a)
+            d, lo, off = self._cal[a]
+            turns = d * (math.degrees(st[0]) - lo) / 360.0 + off
             vel = d * st[1] / (2.0 * math.pi)
             ax = self.axes[a]
             ax.update(turns, vel)
