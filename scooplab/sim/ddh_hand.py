@@ -18,10 +18,10 @@ frame) is horizontal, the thumb (R) on the -x side of the finger (L).
 
 Each motor joint is driven in TORQUE_CONTROL by an ``AxisController`` (the ODrive 0.5 cascade with its input
 filter) updated every physics step on the exact joint state, through the gimbal voltage model: shaft torque
-= s x command with s = Kt / (Kt_board R) = 0.1 (R = 10 ohm assumed, Kt = the board's 0.04 Nm/A), limit
-0.04 Nm, back-EMF damping included. Sampled-loop stability at 1 kHz needs k = s vel_gain dt / (2 pi J) < 2:
-with the GB54-2 rotor estimated at J = 2e-5 kg m^2 (outer rotor ~40 g at ~22 mm radius) and vel_gain 1,
-k = 0.8 for a bare rotor, less with the linkage on it (see ``AXIS_PARAMS``).
+= s x command with s = Kt / (Kt_board R) = 0.25 (Kt 0.1 Nm/A, R = 10 ohm: estimates), stall torque 0.1 Nm,
+back-EMF damping included. Sampled-loop stability at 1 kHz needs k = s vel_gain dt / (2 pi J) < 2: with the
+GB54-2 rotor estimated at J = 4e-5 kg m^2 and vel_gain 1, k = 1.0 for a bare rotor, less with the linkage on
+it (the proximal link adds ~7e-6 kg m^2 at least). See ``HAND_PARAMS``.
 """
 
 from __future__ import annotations
@@ -38,12 +38,17 @@ SIDES = ("L", "R")
 AXIS_ORDER = ("L0", "L1", "R0", "R1")  # the controllers' order
 
 HAND_PARAMS: dict[str, Param] = {
-    "rotor_inertia_kg_m2": Param(2e-5, "GB54-2 rotor inertia on each motor axis, kg m^2 (estimate: outer rotor "
-                                 "with magnets ~40 g at ~22 mm radius; not published)", lo=1e-7, hi=1e-2),
+    "rotor_inertia_kg_m2": Param(4e-5, "GB54-2 rotor inertia on each motor axis, kg m^2 (estimate, not published: "
+                                 "outer rotor with magnets ~50 g at ~28 mm radius)", lo=1e-7, hi=1e-2),
+    "motor_torque_constant_nm_a": Param(0.1, "real GB54-2 torque constant for the gimbal voltage model, Nm/A "
+                                        "(estimate: a ~80 rpm/V gimbal motor, Kt = 8.27 / KV; the board's 0.04 "
+                                        "is the uncalibrated firmware default)", lo=1e-3, hi=1.0),
     "motor_phase_resistance_ohm": Param(10.0, "GB54-2 phase resistance for the gimbal voltage model, ohm "
-                                        "(assumed: gimbal windings are high-resistance; the authors never "
-                                        "measured it). Torque scale s = 0.04 / (0.04 R) = 0.1, shaft torque "
-                                        "limit 0.04 Nm, k = 0.8 < 2 at 1 kHz on a bare rotor", lo=0.1, hi=100.0),
+                                        "(assumed, as in test_odrive_axis; never measured by the authors). Torque "
+                                        "scale s = 0.1 / (0.04 x 10) = 0.25 shaft Nm per commanded Nm, stall "
+                                        "torque 0.1 x 10 V / 10 ohm = 0.1 Nm; k = s vel_gain dt / (2 pi J) = 1.0 "
+                                        "< 2 at 1 kHz for vel_gain 1 on the bare rotor, less with the links",
+                                        lo=0.1, hi=100.0),
     "digit_mass_kg": Param(ddh.DIGIT_MASS_KG, "mass of each digit body (distal link + fingertip), kg (paper A: "
                            "25 g per digit)", lo=1e-3, hi=0.5),
     "link_mass_kg": Param(0.008, "mass of each proximal link and of the plain distal link, kg (assumed: printed "
@@ -121,7 +126,8 @@ class DDHHand:
         self.a_cmd = 0.0
         self.v_max, self.a_max = P["arm_speed_max_m_s"], P["arm_acc_max_m_s2"]
         self.carriage_force = [P["carriage_force_n"]] * 3
-        cfg = AxisConfig(phase_resistance_ohm=P["motor_phase_resistance_ohm"])
+        cfg = AxisConfig(phase_resistance_ohm=P["motor_phase_resistance_ohm"],
+                         motor_torque_constant=P["motor_torque_constant_nm_a"])
         self.axes = {a: AxisController(cfg, dt) for a in AXIS_ORDER}
         self._dir = {a: ddh.MOTOR_DIR[a] for a in AXIS_ORDER}
         # turns = dir (theta - link_offset) / 360 + offset, inlined (ddh.turns_from_theta goes through numpy)
