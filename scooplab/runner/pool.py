@@ -62,11 +62,6 @@ _WORKER: dict = {}
 
 def _init_worker(text: bytes, path: str, run_dir: str, rerun: str) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver handles Ctrl-C
-    # Workers report through return values; their stdout would only scribble over the progress bar
-    # (pybullet's C-level build banner, flushed at exit).
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    os.close(devnull)
     _WORKER.update(protocol=loads(text, path), run_dir=Path(run_dir), rerun=rerun)
 
 

@@ -32,6 +32,25 @@ class PhysicsSpec:
         return int(round(self.control_timestep_s / self.timestep_s))
 
 
+def _import_pybullet():
+    """Import pybullet without the "pybullet build time" banner its C module writes to stderr on import."""
+    import os
+    import sys
+
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+            import pybullet
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+    return pybullet
+
+
 class Client:
     """A DIRECT PyBullet client: `client.stepSimulation()` etc. call pybullet with this client's id.
 
@@ -40,10 +59,8 @@ class Client:
     """
 
     def __init__(self):
-        import pybullet
-
-        self._pb = pybullet
-        self.id = pybullet.connect(pybullet.DIRECT)
+        self._pb = _import_pybullet()
+        self.id = self._pb.connect(self._pb.DIRECT)
 
     def __getattr__(self, name: str):
         attr = getattr(self._pb, name)
