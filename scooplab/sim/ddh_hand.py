@@ -17,7 +17,8 @@ support-surface line of the controllers' ``prescoop_points`` (direction (cos t, 
 frame) is horizontal, the thumb (R) on the -x side of the finger (L).
 
 Each motor joint is driven in TORQUE_CONTROL by an ``AxisController`` (the ODrive 0.5 cascade with its input
-filter) updated every physics step on the exact joint state, through the gimbal voltage model: shaft torque
+filter) updated every physics step on the exact joint state (or, with ``encoder_model = "pll"``, on the board's
+encoder estimator, ``EncoderPLL``), through the gimbal voltage model: shaft torque
 = s x command with s = Kt / (Kt_board R) = 0.25 (Kt 0.1 Nm/A, R = 10 ohm: estimates), stall torque 0.1 Nm,
 back-EMF damping included. Sampled-loop stability at 1 kHz needs k = s vel_gain dt / (2 pi J) < 2: with the
 GB54-2 rotor estimated at J = 4e-5 kg m^2 and vel_gain 1, k = 1.0 for a bare rotor, less with the linkage on
@@ -31,6 +32,7 @@ from dataclasses import dataclass, field
 
 from scooplab.params import Param
 from scooplab.robots import ddh
+from scooplab.robots.encoder_pll import EncoderPLL
 from scooplab.robots.odrive_axis import AxisConfig, AxisController
 
 MM = 1e-3
@@ -53,10 +55,20 @@ HAND_PARAMS: dict[str, Param] = {
                            "25 g per digit)", lo=1e-3, hi=0.5),
     "link_mass_kg": Param(0.008, "mass of each proximal link and of the plain distal link, kg (assumed: printed "
                           "links; the motors are carried by the arm)", lo=1e-4, hi=0.5),
-    "digit_friction": Param(0.5, "lateral friction of the digits (printed plastic / nail); pairs are products: "
-                            "x 0.5 table = 0.25 so the thumb slides, x 0.5 object = 0.25, which scoops (DESIGN: "
-                            "card-nail 1.0 jams, 0.25 scoops)", lo=0.0, hi=2.0),
+    "digit_friction": Param(0.5, "lateral friction of the thumb (its nail) and, unless finger_friction is set, "
+                            "the finger; pairs are products: x 0.5 table = 0.25 so the thumb slides, x 0.5 object "
+                            "= 0.25, which scoops (DESIGN: card-nail 1.0 jams, 0.25 scoops)", lo=0.0, hi=2.0),
+    "finger_friction": Param(-1.0, "lateral friction of the finger (L) digit; -1 = digit_friction. A higher value "
+                             "(a rubber-tipped finger) lets it pin the object while the thumb pushes", lo=-1.0,
+                             hi=2.0),
+    "thumb_nail_half_m": Param(0.00015, "half thickness of the thumb's nail (its flat face), m: a 0.3 mm nail "
+                               "(assumed); at the attack angle its leading edge rides ~0.17 mm above the table, "
+                               "low on a 0.75 mm card's rounded edge", lo=5e-5, hi=0.005),
     "digit_width_m": Param(0.012, "width of the digits along the motor shafts, m (assumed)", lo=0.002, hi=0.05),
+    "encoder_model": Param("exact", "what each AxisController is fed: 'exact' joint position and velocity, or "
+                           "'pll': the board's estimator (EncoderPLL: 16384 counts, bandwidth 1000 rad/s, 8 kHz "
+                           "ticks), whose lag also filters impact spikes before the overspeed check",
+                           choices=("exact", "pll")),
     "carriage_force_n": Param(2000.0, "force limit of each carriage axis servo, N (a UR10 is motion controlled: "
                               "far stronger than the digits)", lo=1.0, hi=1e5),
     "arm_speed_max_m_s": Param(1.0, "TCP speed limit of the carriage, m/s (UR10 typical maximum tool speed)",
@@ -105,6 +117,7 @@ class Finger:
     distal: int = 0                  # plain distal link on proximal link 0
     digit: int = 0                   # digit body on proximal link 1
     constraint: int = -1
+    nail: int = -1                   # the thumb's nail link (fixed on the digit), -1 for the finger
     geo: dict = field(default_factory=dict)
 
 
@@ -133,8 +146,11 @@ class DDHHand:
         # turns = dir (theta - link_offset) / 360 + offset, inlined (ddh.turns_from_theta goes through numpy)
         self._cal = {a: (ddh.MOTOR_DIR[a], ddh.LINK_OFFSET_DEG[a], ddh.MOTOR_OFFSET_TURNS[a]) for a in AXIS_ORDER}
         pos, _ = self.motor_turns()
+        self.encoders = {a: EncoderPLL(dt) for a in AXIS_ORDER} if P["encoder_model"] == "pll" else None
         for a in AXIS_ORDER:
             self.axes[a].reset(pos[a])
+            if self.encoders is not None:
+                self.encoders[a].reset(pos[a])
         self.torque = dict.fromkeys(AXIS_ORDER, 0.0)
 
     # -- construction --------------------------------------------------------------------------------
@@ -182,14 +198,11 @@ class DDHHand:
             tx, ty = g["tip"]
             q = g["q"][0]
             l3 = ddh.L3_MM * MM
-            half = [[l2 / 2, 0.003, w / 2], [l3 / 2, 0.002, w / 2]]
-            centres = [[l2 / 2, 0, 0], [l2 + 0.5 * l3 * math.cos(q), 0.5 * l3 * math.sin(q), 0]]
+            # the thumb's bar stops 12 mm short of the tip, behind its nail (no blunt end in front of the face)
+            lb = l3 - (0.012 if side == "R" else 0.0)
+            half = [[l2 / 2, 0.003, w / 2], [lb / 2, 0.002, w / 2]]
+            centres = [[l2 / 2, 0, 0], [l2 + 0.5 * lb * math.cos(q), 0.5 * lb * math.sin(q), 0]]
             quats = [ident, p.getQuaternionFromEuler([0, 0, q])]
-            if side == "R":  # the thumb: flat face (paper A Fig. 2), 20 mm back from the tip along phi
-                phi = g["phi"][0]
-                half.append([0.010, 0.001, w / 2])
-                centres.append([tx - 0.010 * math.cos(phi), ty - 0.010 * math.sin(phi), 0])
-                quats.append(p.getQuaternionFromEuler([0, 0, phi]))
             shape = p.createCollisionShapeArray([p.GEOM_BOX] * len(half), halfExtents=half,
                                                 collisionFramePositions=centres, collisionFrameOrientations=quats)
             c_dig = ((l2 / 2 + 2 * centres[1][0]) / 3, (2 * centres[1][1]) / 3, 0.0)
@@ -199,6 +212,19 @@ class DDHHand:
                       (i_dig * 0.2, i_dig, i_dig))
             f.prox, f.distal, f.digit = (p0, p1), d0, dg
             f.geo["com_digit"] = c_dig
+            if side == "R":
+                # The thumb's flat face (paper A Fig. 2): a thin nail 20 mm long ending at the tip, its face on
+                # the line at beta through the tip, its thickness behind the face (the side the tip bar is on),
+                # so the leading edge is sharp. Its own link on a fixed joint, rotated by the link frame: in
+                # PyBullet 3.2.7 a thin box given a rotated collision frame collides as if ~1 mm thicker on
+                # one side (measured with getClosestPoints); in a rotated link frame it is exact.
+                phi, hn = g["phi"][0], P["thumb_nail_half_m"]
+                nx, ny = -math.sin(phi), math.cos(phi)
+                centre = (tx - 0.010 * math.cos(phi) + hn * nx, ty - 0.010 * math.sin(phi) + hn * ny, 0.0)
+                nail_shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.010, hn, w / 2])
+                f.nail = link(0.001, nail_shape, centre, dg + 1, p.JOINT_FIXED, (0, 0, 1), (0, 0, 0),
+                              (1e-8, 3.4e-8, 3.4e-8), p.getQuaternionFromEuler([0, 0, phi]))
+                f.geo["nail_half"] = (0.010, hn, w / 2)
         n = len(masses)
         self.body = p.createMultiBody(
             baseMass=0.0, baseCollisionShapeIndex=-1, basePosition=list(self.origin0),
@@ -215,12 +241,17 @@ class DDHHand:
             f = self.fingers[side]
             a0, a1 = ddh.SIDE_AXES[side]
             self.motor_joints[a0], self.motor_joints[a1] = f.prox
-            p.changeDynamics(b, f.digit, lateralFriction=P["digit_friction"], restitution=0.0)
+            mu = P["finger_friction"] if side == "L" and P["finger_friction"] >= 0 else P["digit_friction"]
+            p.changeDynamics(b, f.digit, lateralFriction=mu, restitution=0.0)
+            if f.nail >= 0:
+                p.changeDynamics(b, f.nail, lateralFriction=mu, restitution=0.0)
         # free the revolute joints of PyBullet's default velocity motors
         revolute = [j for j in range(n) if jtypes[j] == p.JOINT_REVOLUTE]
         p.setJointMotorControlArray(b, revolute, p.VELOCITY_CONTROL, forces=[0.0] * len(revolute))
-        digits = [self.fingers[s].digit for s in SIDES]
-        p.setCollisionFilterPair(b, b, digits[0], digits[1], 0)
+        colliding = [j for f in self.fingers.values() for j in (f.digit, f.nail) if j >= 0]
+        for i, j in enumerate(colliding):
+            for k in colliding[i + 1:]:
+                p.setCollisionFilterPair(b, b, j, k, 0)
         self.set_thetas(thetas_deg)
         for side in SIDES:
             f = self.fingers[side]
@@ -251,7 +282,10 @@ class DDHHand:
 
     # -- state ------------------------------------------------------------------------------------------
     def motor_turns(self) -> tuple[dict[str, float], dict[str, float]]:
-        """ODrive pos_estimate (turns) and vel_estimate (turns/s) of each axis, from the exact joint state."""
+        """ODrive pos_estimate (turns) and vel_estimate (turns/s) of each axis: the PLL's, or the exact joint state."""
+        encoders = getattr(self, "encoders", None)
+        if encoders is not None:
+            return ({a: e.pos_estimate for a, e in encoders.items()}, {a: e.vel_estimate for a, e in encoders.items()})
         states = self._p.getJointStates(self.body, self._motor_list)
         pos, vel = {}, {}
         for a, st in zip(AXIS_ORDER, states, strict=True):
@@ -275,17 +309,33 @@ class DDHHand:
 
     def loop_error_m(self) -> float:
         """Largest distance between the two halves of a distal joint (the P2P closure error), m."""
+        return self.tick_state()[0]
+
+    def tick_state(self) -> tuple[float, dict[str, tuple[tuple[float, float], tuple[float, float]]]]:
+        """(closure error, m; per side ((x, z) of the distal joint, (x, z) of the tip), world, m), one query.
+
+        The links' states are current after a stepSimulation (and after a reset, which runs the forward
+        kinematics), so no recomputation is asked for.
+        """
         p = self._p
-        err = 0.0
         l2 = ddh.L2_MM * MM
-        for f in self.fingers.values():
-            s0 = p.getLinkState(self.body, f.distal, computeForwardKinematics=1)
-            s1 = p.getLinkState(self.body, f.digit, computeForwardKinematics=1)
+        links = []
+        for s in SIDES:
+            links += [self.fingers[s].distal, self.fingers[s].digit]
+        states = p.getLinkStates(self.body, links)
+        err, pts = 0.0, {}
+        ident = [0, 0, 0, 1]
+        for i, s in enumerate(SIDES):
+            f = self.fingers[s]
+            s0, s1 = states[2 * i], states[2 * i + 1]
             c = f.geo["com_digit"]
-            a = p.multiplyTransforms(s0[0], s0[1], [l2 / 2, 0, 0], [0, 0, 0, 1])[0]
-            b = p.multiplyTransforms(s1[0], s1[1], [l2 - c[0], -c[1], 0], [0, 0, 0, 1])[0]
-            err = max(err, math.dist(a, b))
-        return err
+            tx, ty = f.geo["tip"]
+            a = p.multiplyTransforms(s0[0], s0[1], [l2 / 2, 0, 0], ident)[0]
+            d = p.multiplyTransforms(s1[0], s1[1], [l2 - c[0], -c[1], 0.0], ident)[0]
+            t = p.multiplyTransforms(s1[0], s1[1], [tx - c[0], ty - c[1], 0.0], ident)[0]
+            err = max(err, math.dist(a, d))
+            pts[s] = ((d[0], d[2]), (t[0], t[2]))
+        return err, pts
 
     # -- commands -----------------------------------------------------------------------------------------
     def command_axis(self, axis: str, input_pos: float, pos_gain: float, vel_gain: float, bandwidth: float):
@@ -328,8 +378,57 @@ class DDHHand:
             turns = d * (math.degrees(st[0]) - lo) / 360.0 + off
             vel = d * st[1] / (2.0 * math.pi)
             ax = self.axes[a]
-            ax.update(turns, vel)
+            if self.encoders is None:
+                ax.update(turns, vel)
+            else:
+                ax.update(*self.encoders[a].update(turns))
             tau = ax.shaft_torque(vel)
             self.torque[a] = tau
             torques.append(d * tau)
         p.setJointMotorControlArray(self.body, self._motor_list, p.TORQUE_CONTROL, forces=torques)
+
+    # -- truth and drawing ----------------------------------------------------------------------------------
+    def digit_points(self) -> dict[str, tuple[tuple[float, float], tuple[float, float]]]:
+        """Per side ((x, z) of the distal joint, (x, z) of the tip), world, m (the hand's plane is y ~ 0)."""
+        return self.tick_state()[1]
+
+    def _drawn(self):
+        """(name, link, local position from the link's centre of mass, local quaternion, size)."""
+        if hasattr(self, "_drawn_cache"):
+            return self._drawn_cache
+        p = self._p
+        l1, l2, l3 = ddh.L1_MM * MM, ddh.L2_MM * MM, ddh.L3_MM * MM
+        w = 0.012
+        ident = [0, 0, 0, 1]
+        out = []
+        for s in SIDES:
+            f = self.fingers[s]
+            c = f.geo["com_digit"]
+            q = f.geo["q"][0]
+            out.append((f"prox{s}0", f.prox[0], [0, 0, 0], ident, (l1, 0.006, w)))
+            out.append((f"prox{s}1", f.prox[1], [0, 0, 0], ident, (l1, 0.006, w)))
+            out.append((f"distal{s}0", f.distal, [0, 0, 0], ident, (l2, 0.006, w)))
+            out.append((f"distal{s}1", f.digit, [l2 / 2 - c[0], -c[1], 0], ident, (l2, 0.006, w)))
+            mid = [l2 + 0.5 * l3 * math.cos(q) - c[0], 0.5 * l3 * math.sin(q) - c[1], 0]
+            out.append((f"tip{s}", f.digit, mid, p.getQuaternionFromEuler([0, 0, q]), (l3, 0.004, w)))
+            if f.nail >= 0:
+                hx, hy, hz = f.geo["nail_half"]
+                out.append((f"nail{s}", f.nail, [0, 0, 0], ident, (2 * hx, 2 * hy, 2 * hz)))
+        self._drawn_cache = out
+        return out
+
+    def bodies(self):
+        from scooplab.log.trial_log import Body
+
+        colour = {"L": (0.3, 0.5, 0.8, 1.0), "R": (0.8, 0.4, 0.3, 1.0)}
+        return [Body(name, "box", size, colour["L" if "L" in name else "R"]) for name, *_, size in self._drawn()]
+
+    def poses(self) -> list[float]:
+        p = self._p
+        drawn = self._drawn()
+        states = p.getLinkStates(self.body, [d[1] for d in drawn])
+        out: list[float] = []
+        for (_, _, lp, lq, _), st in zip(drawn, states, strict=True):
+            pos, orn = p.multiplyTransforms(st[0], st[1], lp, lq)
+            out += list(pos) + list(orn)
+        return out

@@ -1,0 +1,273 @@
+"""PyBullet plant of paper A: high-speed scooping with the direct-drive hand (DDH) on a UR10-like carriage.
+
+The plant speaks the rig's language (DESIGN "Controllers speak the rig's language"): per motor axis an ODrive
+position controller (``AxisController``, the 0.5 cascade with its input filter, run at the physics rate in
+TORQUE_CONTROL), and a carriage with UR speedl semantics. Hand, carriage and axes: ``scooplab.sim.ddh_hand``;
+objects and table: ``scooplab.sim.scoop_objects``.
+
+Scene (world: table top z = 0, x along the scooping direction, y along the motor shafts): the hand is tilted
+by ``gripper_tilt_deg`` so the controllers' support-surface line (``prescoop_points``) is the table; the
+prescoop fingertips start ``start_height_m`` above the table, the digits at their prescoop set points (the
+same formula as ``scooplab.controllers.scooping.prescoop_points``), and the object lies where the script
+expects it: its centre ``finger_offset = F_dist - L / 2`` short of the finger's prescoop point.
+
+Observation (dict, control rate):
+
+| field | unit | meaning |
+|---|---|---|
+| t | s | time since reset |
+| {L0,L1,R0,R1}.pos | turns | ODrive encoder.pos_estimate (exact joint angle through the rig calibration) |
+| {L0,L1,R0,R1}.vel | turns/s | ODrive encoder.vel_estimate (exact joint velocity) |
+| tcp.x, tcp.y, tcp.z | m | gripper-frame origin (between the motor axes), world |
+| tcp.vx, tcp.vy, tcp.vz | m/s | its velocity, world |
+
+Command (dict): per axis ``{axis}.input_pos`` (turns), ``.pos_gain`` ((turn/s)/turn), ``.vel_gain``
+(Nm/(turn/s)), ``.bandwidth`` (input_filter_bandwidth, 1/s); ``arm.vx/vy/vz`` (m/s) and ``arm.acc`` (m/s^2)
+as speedl; ``phase`` is logged only.
+
+Ground truth (dict): ``TRUTH_FIELDS``: object pose (obj.x/y/z m, obj.qx..qw) and velocity (m/s), obj_table /
+obj_finger / obj_thumb (1 when touching the table, the finger L, the thumb R), obj_between (1 when the object's
+centre lies inside the quadrilateral distal joint L - tip L - tip R - distal joint R, in the hand's plane; a
+fingertip pinch holds it at the tips, outside), obj_pinched (1 when touching both digits and not the table),
+obj_force (N: the digits' total normal force on the object, mean over the last ``break_window_s``), broken
+(1 once that mean exceeded the object's break force; latched, also appended to ``events``), tip positions
+(tipL.x/z, tipR.x/z, m, world), axis_errors (ODrive axes in error, e.g. overspeed), loop_err (m).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from scooplab.log.trial_log import Body
+from scooplab.params import Param
+from scooplab.robots import ddh
+from scooplab.sim import scoop_objects as O
+from scooplab.sim.ddh_hand import AXIS_ORDER, HAND_PARAMS, MM, DDHHand
+from scooplab.sim.physics import PhysicsSpec, configure, connect
+
+# Parameters the scene shares with the scooping controller (same names, same defaults: hss_domino_fast);
+# the scene needs them to place the hand and the object where the authors' script assumes them.
+SHARED_DEFAULTS = {"gripper_tilt_deg": 60.0, "contact_distance_mm": 150.0, "object_length_mm": 43.0,
+                   "finger_prescoop_position": 0.9, "thumb_prescoop_position": 0.2, "gripper_center": 0.8}
+
+PARAMS: dict[str, Param] = {
+    "object": Param("domino_block", "object on the table (scoop_objects.OBJECTS: sizes, masses, break forces)",
+                    choices=tuple(O.OBJECTS)),
+    "gripper_tilt_deg": Param(60.0, "gripper tilt, deg: approach axis vs. the table (shared with the scooping "
+                              "controller; hss_domino_fast)", lo=0.0, hi=90.0),
+    "contact_distance_mm": Param(150.0, "gripper frame to the table along the approach axis when the prescoop "
+                                 "tips touch it, mm (shared with the controller)", lo=90.0, hi=170.0),
+    "start_height_m": Param(0.24, "height of the prescoop fingertips above the table at reset, m: the slam "
+                            "(smack_acc = smack_vel) needs 0.235 m to reach 0.47 m/s; 10 mm inside the controllers' "
+                            "approach_travel_m (0.25 m, the authors' gripper_height), which would otherwise abort "
+                            "right at the contact", lo=0.0, hi=1.0),
+    "object_placement": Param("scoop", "where the object lies: 'scoop' = where the scooping script assumes it "
+                              "(centre finger_offset short of the finger's prescoop point); 'centred' = under the "
+                              "gripper's centre line (direct pinch, gripper_tilt_deg = 90)",
+                              choices=("scoop", "centred")),
+    "break_window_s": Param(0.003, "window of the mean digit normal force that breaks a fragile object, s "
+                            "(DESIGN: 2-5 ms; per-step peaks scale with 1/dt)", lo=0.0005, hi=0.05),
+    **HAND_PARAMS,
+}
+
+OBS_FIELDS = (("t",) + tuple(f"{a}.{k}" for a in AXIS_ORDER for k in ("pos", "vel"))
+              + ("tcp.x", "tcp.y", "tcp.z", "tcp.vx", "tcp.vy", "tcp.vz"))
+TRUTH_FIELDS = ("obj.x", "obj.y", "obj.z", "obj.qx", "obj.qy", "obj.qz", "obj.qw", "obj.vx", "obj.vy", "obj.vz",
+                "obj_table", "obj_finger", "obj_thumb", "obj_between", "obj_pinched", "obj_force", "broken",
+                "tipL.x", "tipL.z", "tipR.x", "tipR.z", "axis_errors", "loop_err")
+
+
+def _param(P: dict[str, Any], name: str):
+    return P[name] if name in P else (PARAMS[name].default if name in PARAMS else SHARED_DEFAULTS[name])
+
+
+def prescoop_thetas(P: dict[str, Any]) -> tuple[dict[str, float], tuple[float, float]]:
+    """Link angles (deg) of the prescoop pose and (F, T) distances along the surface line (mm, world x).
+
+    The controllers' ``prescoop_points`` geometry: F = (d + (f - c) cos t, -(f - c) sin t), T = (d - (c + b) cos t,
+    (c + b) sin t) in the gripper frame, f, b, c the prescoop positions and centre times the object length.
+    """
+    length = _param(P, "object_length_mm")
+    fg, tb = _param(P, "finger_prescoop_position") * length, _param(P, "thumb_prescoop_position") * length
+    c = _param(P, "gripper_center") * length
+    d, tilt = _param(P, "contact_distance_mm"), math.radians(_param(P, "gripper_tilt_deg"))
+    st, ct = math.sin(tilt), math.cos(tilt)
+    f_g = (d + (fg - c) * ct, -(fg - c) * st)
+    t_g = (d - (c + tb) * ct, (c + tb) * st)
+    out = {}
+    for side, pt, fallback in (("L", f_g, (140.0, 20.0)), ("R", t_g, (140.0, -20.0))):
+        try:
+            th = ddh.link_angles(*ddh.motor_from_gripper(*pt, side), side)
+        except ValueError:
+            th = ddh.link_angles(*fallback, side)
+        a0, a1 = ddh.SIDE_AXES[side]
+        out[a0], out[a1] = th
+    return out, (fg - c, -(c + tb))
+
+
+def _inside(pt, poly) -> bool:
+    x, y = pt
+    inside = False
+    n = len(poly)
+    for i in range(n):
+        (x1, y1), (x2, y2) = poly[i], poly[(i + 1) % n]
+        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
+            inside = not inside
+    return inside
+
+
+class DDHScoopPlant:
+    """The paper A scene behind the plant interface: reset / observe / apply / advance / truth."""
+
+    PARAMS = PARAMS
+    obs_fields = OBS_FIELDS
+    truth_fields = TRUTH_FIELDS
+
+    def __init__(self, physics: PhysicsSpec):
+        self.physics = physics
+        self._p = connect(physics)
+
+    # -- lifecycle ---------------------------------------------------------------------------------
+    def reset(self, params: dict[str, Any], random_state: np.random.Generator) -> dict[str, float]:
+        """Rebuild the scene for one trial. Returns the first observation."""
+        self.params = P = {**SHARED_DEFAULTS, **{k: v.default for k, v in PARAMS.items()}, **params}
+        self._rng = random_state
+        p = self._p
+        configure(p, self.physics)
+        self.t = 0.0
+        self.events: list[tuple[str, dict[str, Any]]] = []
+        self.spec = O.OBJECTS[P["object"]]
+        thetas, (f_dist, _) = prescoop_thetas(P)
+        d, tilt = P["contact_distance_mm"] * MM, math.radians(P["gripper_tilt_deg"])
+        z0 = d * math.sin(tilt) + P["start_height_m"]
+        self.table = O.build_table(p)
+        self.hand = DDHHand(p, P, (0.0, 0.0, z0), thetas, self.physics.timestep_s)
+        # the object's centre: finger_offset = F_dist - L / 2 short of the finger's prescoop point, on world x
+        length = P["object_length_mm"] * MM
+        x_f = d * math.cos(tilt) + f_dist * MM
+        fg = P["finger_prescoop_position"] * length
+        x_obj = x_f - (fg - length / 2) if P["object_placement"] == "scoop" else d * math.cos(tilt)
+        self.obj = O.build_object(p, self.spec, (x_obj, 0.0, self.spec.size[2] / 2))
+        self._fragile = math.isfinite(self.spec.break_force_n)
+        n_win = max(1, int(round(P["break_window_s"] / self.physics.timestep_s)))
+        self._force_win = [0.0] * n_win
+        self._force_sum = 0.0
+        self._k = 0
+        self.broken = False
+        self._digits = {j: s for s, f in self.hand.fingers.items() for j in (f.digit, f.nail) if j >= 0}
+        self._read_state()
+        return self.observe()
+
+    def close(self) -> None:
+        self._p.disconnect()
+
+    # -- plant interface ---------------------------------------------------------------------------
+    def observe(self) -> dict[str, float]:
+        return dict(self._obs)
+
+    def apply(self, cmd: dict[str, float]) -> None:
+        """Latch the controller's command: ODrive writes per axis, a speedl for the arm."""
+        h = self.hand
+        for a in AXIS_ORDER:
+            h.command_axis(a, cmd[f"{a}.input_pos"], cmd[f"{a}.pos_gain"], cmd[f"{a}.vel_gain"],
+                           cmd[f"{a}.bandwidth"])
+        h.speedl((cmd["arm.vx"], cmd["arm.vy"], cmd["arm.vz"]), cmd["arm.acc"])
+
+    def advance(self) -> None:
+        """One control tick: `substeps` physics steps, each with the carriage profile and the four ODrive axes."""
+        p, h = self._p, self.hand
+        for _ in range(self.physics.substeps):
+            h.step()
+            p.stepSimulation()
+            if self._fragile:
+                self._window_force()
+        self.t += self.physics.control_timestep_s
+        self._read_state()
+
+    def _hand_force(self) -> float:
+        return sum(c[9] for c in self._p.getContactPoints(self.obj, self.hand.body) if c[8] <= 0.0)
+
+    def _window_force(self) -> None:
+        f = self._hand_force()
+        win = self._force_win
+        i = self._k % len(win)
+        self._force_sum += f - win[i]
+        win[i] = f
+        self._k += 1
+        mean = self._force_sum / len(win)
+        if not self.broken and mean > self.spec.break_force_n:
+            self.broken = True
+            self.events.append(("object_broken", {"t": self.t, "mean_force_n": mean,
+                                                  "threshold_n": self.spec.break_force_n}))
+
+    def _read_state(self) -> None:
+        p, h = self._p, self.hand
+        pos, vel = h.motor_turns()
+        cpos, cvel = h.carriage_state()
+        o = h.origin0
+        obs = {"t": self.t}
+        for a in AXIS_ORDER:
+            obs[f"{a}.pos"] = pos[a]
+            obs[f"{a}.vel"] = vel[a]
+        obs.update({"tcp.x": o[0] + cpos[0], "tcp.y": o[1] + cpos[1], "tcp.z": o[2] + cpos[2],
+                    "tcp.vx": cvel[0], "tcp.vy": cvel[1], "tcp.vz": cvel[2]})
+        self._obs = obs
+        self._obj_pos, self._obj_orn = p.getBasePositionAndOrientation(self.obj)
+        self._obj_vel, _ = p.getBaseVelocity(self.obj)
+        touching = {"L": False, "R": False}
+        for c in p.getContactPoints(self.obj, h.body):
+            side = self._digits.get(c[4])
+            if side is not None and c[8] <= 0.0:
+                touching[side] = True
+        self._touch = touching
+        self._obj_table = any(c[8] <= 0.0 for c in p.getContactPoints(self.obj, self.table))
+        self._loop_err, pts = h.tick_state()  # closure error; {"L": (distal, tip), "R": ...}, world (x, z)
+        self._tips = pts
+        poly = [pts["L"][0], pts["L"][1], pts["R"][1], pts["R"][0]]
+        self._between = _inside((self._obj_pos[0], self._obj_pos[2]), poly)
+
+    def truth(self) -> dict[str, float]:
+        x, y, z = self._obj_pos
+        qx, qy, qz, qw = self._obj_orn
+        vx, vy, vz = self._obj_vel
+        (_, tl), (_, tr) = self._tips["L"], self._tips["R"]
+        mean_f = self._force_sum / len(self._force_win) if self._fragile else 0.0
+        errors = sum(1 for a in self.hand.axes.values() if a.error)
+        return {"obj.x": x, "obj.y": y, "obj.z": z, "obj.qx": qx, "obj.qy": qy, "obj.qz": qz, "obj.qw": qw,
+                "obj.vx": vx, "obj.vy": vy, "obj.vz": vz, "obj_table": float(self._obj_table),
+                "obj_finger": float(self._touch["L"]), "obj_thumb": float(self._touch["R"]),
+                "obj_between": float(self._between),
+                "obj_pinched": float(self._touch["L"] and self._touch["R"] and not self._obj_table),
+                "obj_force": mean_f, "broken": float(self.broken),
+                "tipL.x": tl[0], "tipL.z": tl[1], "tipR.x": tr[0], "tipR.z": tr[1], "axis_errors": float(errors),
+                "loop_err": self._loop_err}
+
+    # -- drawing -----------------------------------------------------------------------------------
+    def bodies(self) -> list[Body]:
+        s = self.spec
+        if s.shape == "lens":
+            obj = Body("object", "cylinder", (s.size[0] / 2, s.size[2]), (0.1, 0.1, 0.1, 1.0))
+        else:
+            obj = Body("object", "box", tuple(s.size), (0.9, 0.85, 0.7, 1.0))
+        out = [Body("table", "box", tuple(2 * v for v in O.TABLE_HALF), (0.5, 0.45, 0.4, 1.0)), obj]
+        return out + self.hand.bodies()
+
+    def poses(self) -> list[float]:
+        p = self._p
+        out = [0.0, 0.0, -O.TABLE_HALF[2], 0.0, 0.0, 0.0, 1.0]
+        pos, orn = p.getBasePositionAndOrientation(self.obj)
+        return out + list(pos) + list(orn) + self.hand.poses()
+
+    def diverged(self) -> str | None:
+        x, y, z = self._obj_pos
+        if not all(math.isfinite(v) for v in (x, y, z)):
+            return "physics diverged: object position is not finite"
+        if abs(x) > 2.0 or abs(y) > 2.0 or z > 2.0 or z < -0.05:
+            return f"physics diverged: object at ({x:.2f}, {y:.2f}, {z:.2f}) m"
+        err = self._loop_err
+        if not err < 1e-3:
+            return f"physics diverged: five-bar closure open by {err * 1e3:.3g} mm"
+        return None
