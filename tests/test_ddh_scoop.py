@@ -9,7 +9,7 @@ import pytest
 
 from scooplab.controllers.scooping import COMMAND_FIELDS
 from scooplab.robots import ddh
-from scooplab.robots.odrive_axis import velocity_loop_sample_factor
+from scooplab.robots.gimbal_motor import velocity_loop_sample_factor
 from scooplab.sim.ddh_hand import AXIS_ORDER, MM, tilt_matrix
 from scooplab.sim.ddh_scoop import DDHScoopPlant, prescoop_thetas
 from scooplab.sim.physics import PhysicsSpec

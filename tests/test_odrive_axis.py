@@ -7,13 +7,11 @@ import math
 import pytest
 
 from scooplab.robots.encoder_pll import EncoderPLL
+from scooplab.robots.gimbal_motor import gimbal_shaft_torque, torque_from_voltage_limit, velocity_loop_sample_factor
 from scooplab.robots.odrive_axis import (
     CONTROLLER_ERROR_OVERSPEED,
     AxisConfig,
     AxisController,
-    gimbal_shaft_torque,
-    torque_from_voltage_limit,
-    velocity_loop_sample_factor,
 )
 
 DT = 1e-3  # the simulation's physics rate
