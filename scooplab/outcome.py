@@ -21,6 +21,7 @@ class HeldAfterLift:
     """
 
     name = "held_after_lift"
+    SCENES = ("tactile_ball",)
     PARAMS: dict[str, Param] = {
         "hold_s": Param(0.3, "time the lifted ball must stay off the ground, s", lo=0.0, hi=60.0),
         "ground_clearance_m": Param(0.003, "ball bottom above the ground that counts as off it, m", lo=0.0,
@@ -56,4 +57,51 @@ class HeldAfterLift:
         return None
 
 
-CRITERIA = {c.name: c for c in (HeldAfterLift,)}
+class HeldAtLiftEnd:
+    """Paper A: success when, once the arm holds after the lift, the object stays between the digits, off the
+    table and unbroken for `hold_s`.
+
+    Uses truth fields obj_pinched and obj_between (0/1: touching both digits off the table, or lying
+    between them), obj_table (0/1), broken (0/1, latched by the plant's windowed force check) and the
+    command field phase (the slam controllers' codes: HOLD = 4, ABORTED = 5).
+    """
+
+    name = "held_at_lift_end"
+    SCENES = ("ddh_scoop",)
+    HOLD, ABORTED = 4, 5  # scooplab.controllers.scooping.ScoopPhase (direct_pinch uses the same codes)
+    PARAMS: dict[str, Param] = {
+        "hold_s": Param(0.2, "time the lifted object must stay held, s (the paper: held at the end of the "
+                        "lift)", lo=0.0, hi=60.0),
+        "max_time_s": Param(6.0, "a trial with no decision by then is a failure, s (the controllers' approach "
+                            "deadline is 5 s)", lo=0.01, hi=600.0),
+    }
+
+    def __init__(self, params: dict[str, Any]):
+        self.p = params
+        self.t_hold: float | None = None
+
+    def update(self, t: float, truth: dict[str, float], cmd: dict[str, float]) -> tuple[str, str] | None:
+        if truth["broken"] > 0.5:
+            return "failure", f"object broken at t = {t:.3f} s"
+        phase = int(cmd["phase"])
+        if phase == self.ABORTED:
+            return "aborted", f"the controller aborted at t = {t:.3f} s (no collision in time, or digits unsettled)"
+        if self.t_hold is None and phase == self.HOLD:
+            self.t_hold = t
+        if self.t_hold is not None:
+            held = (truth["obj_pinched"] > 0.5 or truth["obj_between"] > 0.5) and truth["obj_table"] < 0.5
+            if not held:
+                return "failure", f"not held at t = {t:.3f} s ({t - self.t_hold:.3f} s into the hold)"
+            if t - self.t_hold >= self.p["hold_s"]:
+                return "success", f"held {self.p['hold_s']:.2f} s after the lift, off the table, unbroken"
+        if t >= self.p["max_time_s"]:
+            return "failure", f"not holding the object by t = {t:.2f} s"
+        return None
+
+
+CRITERIA = {c.name: c for c in (HeldAfterLift, HeldAtLiftEnd)}
+
+
+def default_criterion(scene: str) -> str:
+    """The first criterion that applies to `scene`."""
+    return next(name for name, c in CRITERIA.items() if scene in c.SCENES)

@@ -13,7 +13,7 @@ Tables:
                  trial's own seed and clipped to the parameter's declared range
     [[conditions]] controller = "...", repetitions = N, and parameters: a list value is a factor; each block
                  expands to the product of its lists x repetitions
-    [outcome]    criterion = "...", and its parameters
+    [outcome]    criterion = "..." (default: the scene's), and its parameters
 
 Seeds: a trial's seed derives from the protocol seed and the trial's identity (its id) through numpy's
 SeedSequence, never from its position in the run, so worker count and order change nothing.
@@ -260,15 +260,16 @@ class _Validator:
 
         physics = self.physics(self.table(doc, "physics"))
         out_tab = dict(self.table(doc, "outcome"))
-        criterion = out_tab.pop("criterion", "held_after_lift")
-        if criterion not in outcome.CRITERIA:
-            self.fail("outcome.criterion", f"unknown criterion {criterion!r}; expected one of "
-                      f"{', '.join(outcome.CRITERIA)}", "outcome")
+        criterion = out_tab.pop("criterion", outcome.default_criterion(scene))
+        fitting = [n for n, c in outcome.CRITERIA.items() if scene in c.SCENES]
+        if criterion not in fitting:
+            self.fail("outcome.criterion", f"unknown criterion {criterion!r} for scene {scene}; expected one of "
+                      f"{', '.join(fitting)}", "outcome")
         crit_params = outcome.CRITERIA[criterion].PARAMS
         self.values(out_tab, crit_params, "outcome")
 
         shared = all_params(scene, None, criterion)
-        any_ctrl = {k: v for c in controllers.REGISTRY.values() for k, v in c.PARAMS.items()}
+        any_ctrl = {k: v for c in controllers.for_scene(scene).values() for k, v in c.PARAMS.items()}
         dflt = self.table(doc, "defaults")
         self.values(dflt, {**any_ctrl, **shared}, "defaults")
         noise = self.noise(self.table(doc, "noise"), {**any_ctrl, **shared})
@@ -333,9 +334,11 @@ class _Validator:
         for i, c in enumerate(conds):
             c = dict(c)
             ctrl = c.pop("controller", None)
-            if ctrl not in controllers.REGISTRY:
-                self.fail("conditions.controller", f"unknown controller {ctrl!r}; expected one of "
-                          f"{', '.join(controllers.REGISTRY)}", "conditions", i)
+            fitting = controllers.for_scene(scene)
+            if ctrl not in fitting:
+                known = "" if ctrl not in controllers.REGISTRY else f" does not drive scene {scene}"
+                self.fail("conditions.controller", f"controller {ctrl!r}{known or ' is unknown'}; expected one of "
+                          f"{', '.join(fitting)}", "conditions", i)
             reps = c.pop("repetitions", 1)
             if isinstance(reps, bool) or not isinstance(reps, int) or not 1 <= reps <= 100_000:
                 self.fail("conditions.repetitions", "expected an integer in 1 .. 100000", "conditions", i)

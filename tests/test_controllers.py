@@ -10,6 +10,7 @@ import pytest
 from scooplab import controllers
 from scooplab.controllers.base import Phase
 from scooplab.params import defaults
+from scooplab.sim import SCENES
 from scooplab.sim.tactile_ball import OBS_FIELDS
 from scooplab.sim.tactile_ball import PARAMS as SCENE_PARAMS
 
@@ -36,14 +37,31 @@ def test_controllers_do_not_import_backends():
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 
-@pytest.mark.parametrize("name", sorted(controllers.REGISTRY))
-def test_every_controller_honours_the_interface(name):
-    ctrl = controllers.make(name, params(name))
-    cmd = ctrl.step(obs_at(0.0))
+SCENE_CONTROLLERS = [(scene, name) for scene in sorted(SCENES) for name in sorted(controllers.for_scene(scene))]
+
+
+def test_every_controller_drives_a_registered_scene():
+    assert {name for _, name in SCENE_CONTROLLERS} == set(controllers.REGISTRY)
+
+
+@pytest.mark.parametrize("scene, name", SCENE_CONTROLLERS)
+def test_every_controller_honours_its_scenes_interface(scene, name):
+    """One test over every registered (scene, controller) pair: it reads only the plant's observation fields
+    and returns its declared command fields, all floats; its parameters are documented and valid."""
+    from scooplab import outcome
+    from scooplab.sim import plant_class
+
+    plant = plant_class(scene)
+    crit = outcome.CRITERIA[outcome.default_criterion(scene)]
+    p = {**defaults(plant.PARAMS), **defaults(crit.PARAMS), **defaults(controllers.REGISTRY[name].PARAMS)}
+    ctrl = controllers.make(name, p)
+    obs = dict.fromkeys(plant.obs_fields, 0.0)
+    for _ in range(3):
+        cmd = ctrl.step(obs)
     assert tuple(cmd) == ctrl.COMMAND_FIELDS
     assert all(isinstance(v, float) for v in cmd.values())
-    for p in ctrl.PARAMS.values():
-        assert p.doc and p.check(p.default) is None
+    for param in ctrl.PARAMS.values():
+        assert param.doc and param.check(param.default) is None
 
 
 @pytest.mark.parametrize("lead", [0.30, 0.17, 0.04])
@@ -103,7 +121,7 @@ def test_sequence_lifts_once_settled_then_holds():
     assert Phase.HOLD in phases and phases[-1] == Phase.HOLD
 
 
-@pytest.mark.parametrize("name", sorted(controllers.REGISTRY))
+@pytest.mark.parametrize("name", sorted(controllers.for_scene("tactile_ball")))
 def test_step_is_deterministic(name):
     runs = []
     for _ in range(2):

@@ -231,3 +231,17 @@ def test_rerun_recordings_pass_the_viewers_own_verifier(tiny_run):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "verified without error" in r.stdout + r.stderr
+
+
+def test_paper_a_scene_runs_logs_and_replays(tmp_path):
+    """The DDH scooping scene (work in progress, issue 3) goes through the same spine: run, MCAP, resim."""
+    from scooplab.cli import embedded_protocol
+    from scooplab.protocol import load
+
+    protocol = load(embedded_protocol("scooping/smoke.toml"))
+    result = pool.run(protocol, tmp_path / "run", workers=1, rerun="all")
+    assert sum(result.counts.values()) == 2 and not result.counts.get("error")
+    df = scooplab.load_trials(tmp_path / "run")
+    assert set(df["controller"]) == {"scooping", "direct_pinch"} and set(df["paper"]) == {"A"}
+    for path in df["path"]:
+        assert all(v.ok for v in replay(path, resim=True))

@@ -29,10 +29,11 @@ class Phase(IntEnum):
 class Controller:
     """Base class: parameters, phase bookkeeping and the event queue.
 
-    Subclasses set `name`, `PARAMS` and `COMMAND_FIELDS` and implement `step`.
+    Subclasses set `name`, `SCENES`, `PARAMS` and `COMMAND_FIELDS` and implement `step`.
     """
 
     name = "controller"
+    SCENES: tuple[str, ...] = ()  # the scenes (plants) whose observations and commands it speaks
     PARAMS: dict[str, Param] = {}
     COMMAND_FIELDS: tuple[str, ...] = ()
 

@@ -22,6 +22,7 @@ class Predictive(GraspSequence):
     """Grasp `lead_time_s` before the contact predicted from the tracked ball."""
 
     name = "predictive"
+    SCENES = ("tactile_ball",)
     PARAMS = {
         "lead_time_s": Param(0.17, "grasp initiation time before the predicted contact, s (paper: 0.30, "
                              "0.17 = optimum, 0.04)", lo=-1.0, hi=2.0),

@@ -25,6 +25,7 @@ class Reactive(GraspSequence):
     """Trigger on first pad contact, centre laterally, delay the first-touched finger."""
 
     name = "reactive"
+    SCENES = ("tactile_ball",)
     PARAMS = {
         "contact_threshold_n": Param(0.2, "pad force that counts as contact, N", lo=0.0, hi=100.0),
         "finger_delay_s": Param(0.04, "closing delay of the first-touched finger, s", lo=0.0, hi=1.0),

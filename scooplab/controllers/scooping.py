@@ -393,6 +393,7 @@ class Scooping(SlamSequence):
     """
 
     name = "scooping"
+    SCENES = ("ddh_scoop",)
     PARAMS = PARAMS
     PHASES = ScoopPhase
 

@@ -13,6 +13,7 @@ from scooplab.params import Param
 # Scene name -> "module:Class", imported lazily so that `scooplab validate` never loads pybullet.
 SCENES: dict[str, str] = {
     "tactile_ball": "scooplab.sim.tactile_ball:TactileBallPlant",
+    "ddh_scoop": "scooplab.sim.ddh_scoop:DDHScoopPlant",
 }
 
 
