@@ -245,3 +245,39 @@ def test_paper_a_scene_runs_logs_and_replays(tmp_path):
     assert set(df["controller"]) == {"scooping", "direct_pinch"} and set(df["paper"]) == {"A"}
     for path in df["path"]:
         assert all(v.ok for v in replay(path, resim=True))
+
+
+def test_index_cache_is_used_but_never_trusted_blindly(tiny_run, tmp_path, monkeypatch):
+    import shutil
+
+    from scooplab.log.mcap_io import write_trial
+    from scooplab.report import index
+
+    run_dir, protocol = tiny_run
+    copy = tmp_path / "run"
+    shutil.copytree(run_dir, copy)
+    (copy / index.CACHE_NAME).unlink(missing_ok=True)
+    first, _ = index.load_index(copy)
+    assert (copy / index.CACHE_NAME).exists()
+
+    reads = []
+    real = index.read_meta
+    monkeypatch.setattr(index, "read_meta", lambda p: reads.append(p.name) or real(p))
+    again, _ = index.load_index(copy)
+    assert reads == [] and again.drop(columns="path").equals(first.drop(columns="path"))
+
+    # a rewritten trial is re-read, a removed one dropped, a new bad one reported
+    specs = protocol.trials()
+    changed = trial_path(copy, specs[0].trial_id)
+    log = read_trial(changed)
+    log.meta["outcome"], log.meta["reason"] = "error", "edited for the test"
+    write_trial(changed, log)
+    trial_path(copy, specs[1].trial_id).unlink()
+    (copy / "trials" / "junk.mcap").write_bytes(b"not an mcap")
+    third, problems = index.load_index(copy)
+    assert sorted(reads) == sorted([changed.name, "junk.mcap"])
+    assert len(third) == 5 and len(problems) == 1
+    assert third.set_index("trial_id").loc[specs[0].trial_id, "outcome"] == "error"
+
+    (copy / index.CACHE_NAME).write_text("{corrupt")
+    assert len(index.load_index(copy)[0]) == 5
