@@ -58,3 +58,20 @@ def tiny_run(tmp_path_factory):
     result = pool.run(protocol, run_dir, workers=1, rerun="failures")
     assert result.total == 6
     return run_dir, protocol
+
+
+# -- the MCAP tests' synthetic trial (tests/mcap_samples.py), shared by test_mcap_io and test_mcap_hostile --
+@pytest.fixture(scope="module")
+def log():
+    from tests.mcap_samples import make_log
+
+    return make_log()
+
+
+@pytest.fixture(scope="module")
+def good(tmp_path_factory, log) -> Path:
+    from scooplab.log.mcap_io import write_trial
+
+    path = tmp_path_factory.mktemp("mcap") / "unit-0042.mcap"
+    write_trial(path, log)
+    return path

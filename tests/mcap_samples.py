@@ -83,3 +83,4 @@ def assert_same_log(a: TrialLog, b: TrialLog) -> None:
     assert b.geometry == a.geometry
     assert b.attachments == a.attachments
 
+

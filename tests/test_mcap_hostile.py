@@ -22,21 +22,7 @@ from scooplab.log import mcap_check
 from scooplab.log import mcap_format as fmt
 from scooplab.log.mcap_io import LogError, channel_frames, check_trial, read_meta, read_trial, write_trial
 from scooplab.log.trial_log import TrialLog
-from tests.mcap_samples import assert_same_log, make_log
-
-
-@pytest.fixture(scope="module")
-def log() -> TrialLog:
-    return make_log()
-
-
-@pytest.fixture(scope="module")
-def good(tmp_path_factory, log) -> Path:
-    path = tmp_path_factory.mktemp("mcap") / "unit-0042.mcap"
-    write_trial(path, log)
-    return path
-
-
+from tests.mcap_samples import assert_same_log
 
 # ------------------------------------------------------------------------------------- hostile input
 

@@ -26,20 +26,6 @@ from scooplab.log.mcap_scan import iter_records
 from scooplab.log.trial_log import Channel, Event, TrialLog
 from tests.mcap_samples import RATE_HZ, N, assert_same_log, make_log
 
-
-@pytest.fixture(scope="module")
-def log() -> TrialLog:
-    return make_log()
-
-
-@pytest.fixture(scope="module")
-def good(tmp_path_factory, log) -> Path:
-    path = tmp_path_factory.mktemp("mcap") / "unit-0042.mcap"
-    write_trial(path, log)
-    return path
-
-
-
 # ------------------------------------------------------------------------------------------ round trip
 
 

@@ -46,7 +46,7 @@ from scooplab.params import Param
 from scooplab.robots import ddh
 from scooplab.sim import scoop_objects as O
 from scooplab.sim.ddh_hand import AXIS_ORDER, HAND_PARAMS, MM, DDHHand
-from scooplab.sim.physics import PhysicsSpec, configure, connect
+from scooplab.sim.physics import SimPlant, configure
 
 # Parameters the scene shares with the scooping controller (same names, same defaults: hss_domino_fast);
 # the scene needs them to place the hand and the object where the authors' script assumes them.
@@ -119,16 +119,12 @@ def _inside(pt, poly) -> bool:
     return inside
 
 
-class DDHScoopPlant:
+class DDHScoopPlant(SimPlant):
     """The paper A scene behind the plant interface: reset / observe / apply / advance / truth."""
 
     PARAMS = PARAMS
     obs_fields = OBS_FIELDS
     truth_fields = TRUTH_FIELDS
-
-    def __init__(self, physics: PhysicsSpec):
-        self.physics = physics
-        self._p = connect(physics)
 
     # -- lifecycle ---------------------------------------------------------------------------------
     def reset(self, params: dict[str, Any], random_state: np.random.Generator) -> dict[str, float]:
@@ -160,9 +156,6 @@ class DDHScoopPlant:
         self._digits = {j: s for s, f in self.hand.fingers.items() for j in (f.digit, f.nail) if j >= 0}
         self._read_state()
         return self.observe()
-
-    def close(self) -> None:
-        self._p.disconnect()
 
     # -- plant interface ---------------------------------------------------------------------------
     def observe(self) -> dict[str, float]:

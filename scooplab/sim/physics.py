@@ -90,3 +90,18 @@ def configure(client, spec: PhysicsSpec) -> None:
         deterministicOverlappingPairs=1,
     )
     client.setGravity(0.0, 0.0, -spec.gravity_m_s2)
+
+
+class SimPlant:
+    """What every PyBullet plant shares: its physics settings and its own client.
+
+    The plant interface itself (reset / observe / apply / advance / truth / bodies / poses / diverged /
+    close) is `scooplab.plant.Plant`; subclasses implement it.
+    """
+
+    def __init__(self, physics: PhysicsSpec):
+        self.physics = physics
+        self._p = connect(physics)
+
+    def close(self) -> None:
+        self._p.disconnect()

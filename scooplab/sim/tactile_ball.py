@@ -36,7 +36,7 @@ import numpy as np
 from scooplab.log.trial_log import Body
 from scooplab.params import Param
 from scooplab.robots import tactile_gripper as G
-from scooplab.sim.physics import PhysicsSpec, configure, connect
+from scooplab.sim.physics import SimPlant, configure
 
 # Every physical constant of the scene, stated once with its reasoning. A protocol may override them for
 # all trials ([defaults]) but nothing is set per cell of a table.
@@ -109,16 +109,12 @@ TRUTH_FIELDS = ("ball.x", "ball.y", "ball.z", "ball.vx", "ball.vy", "ball.vz", "
                 "ball_ground", "ball_gripper", "contact_pads")
 
 
-class TactileBallPlant:
+class TactileBallPlant(SimPlant):
     """The paper B scene behind the plant interface: reset / observe / apply / advance / truth."""
 
     PARAMS = PARAMS
     obs_fields = OBS_FIELDS
     truth_fields = TRUTH_FIELDS
-
-    def __init__(self, physics: PhysicsSpec):
-        self.physics = physics
-        self._p = connect(physics)
 
     # -- lifecycle ---------------------------------------------------------------------------------
     def reset(self, params: dict[str, Any], random_state: np.random.Generator) -> dict[str, float]:
@@ -145,9 +141,6 @@ class TactileBallPlant:
         self._lift_target = 0.0
         self._read_state()
         return self.observe()
-
-    def close(self) -> None:
-        self._p.disconnect()
 
     # -- scene construction ------------------------------------------------------------------------
     def _build_ground(self, P):
