@@ -20,7 +20,9 @@ from scooplab.params import Param
 
 
 class Plant(Protocol):
-    """Attributes: PARAMS (declared parameters), obs_fields and truth_fields (field order of the dicts)."""
+    """Attributes: PARAMS (declared parameters), obs_fields and truth_fields (field order of the dicts), and
+    optionally events: (kind, detail) pairs the mechanism reports (a break, an axis fault), drained by the
+    runner into the log each tick."""
 
     PARAMS: dict[str, Param]
     obs_fields: tuple[str, ...]

@@ -72,10 +72,11 @@ def run_trial(protocol: Protocol, spec: TrialSpec) -> TrialLog:
             rec.record("truth", tick, list(truth.values()))
             if tick % pose_every == 0:
                 rec.record("truth_poses", tick, plant.poses())
-            if ctrl.events:
-                for kind, detail in ctrl.events:
-                    rec.event(tick, kind, detail)
-                ctrl.events.clear()
+            for source in (ctrl.events, getattr(plant, "events", ())):
+                if source:
+                    for kind, detail in source:
+                        rec.event(tick, kind, detail)
+                    source.clear()
             verdict = judge.update(tick * dt, truth, cmd)
             if verdict is not None:
                 break

@@ -102,6 +102,7 @@ class SimPlant:
     def __init__(self, physics: PhysicsSpec):
         self.physics = physics
         self._p = connect(physics)
+        self.events: list[tuple[str, dict]] = []  # (kind, detail) the mechanism reports, e.g. a break
 
     def close(self) -> None:
         self._p.disconnect()
