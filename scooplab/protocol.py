@@ -365,6 +365,14 @@ class _Validator:
                     self.fail("conditions", f"the same trial ({stem}) appears twice (also in block "
                               f"{ids[stem] + 1})", "conditions", c.index)
                 ids[stem] = c.index
+        # a controller rejects what it cannot do (an unreachable fingertip set point) when it is built: say so
+        # now, at the condition's line, rather than as an error in every one of its trials
+        for spec in protocol.trials(reps=1):
+            try:
+                controllers.make(spec.controller, spec.params)
+            except ValueError as e:
+                self.fail("conditions", f"{spec.controller} cannot run this condition: {e}",
+                          "conditions", ids[spec.trial_id.rsplit("__r", 1)[0]])
 
 
 def _suggest(key: str, spec: dict[str, Param]) -> str:

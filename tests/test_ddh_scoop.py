@@ -134,7 +134,8 @@ def test_two_resets_are_bit_identical(plant):
     assert any(math.isfinite(v) for v in first[-1])
 
 
-@pytest.mark.parametrize("name", ["go_stone", "thin_plastic_card", "cracker", "chip", "acrylic_block"])
+@pytest.mark.parametrize("name", ["domino_block", "go_stone", "thin_plastic_card", "cracker", "chip",
+                                  "acrylic_block", "book"])
 def test_objects_rest_on_the_table(plant, name):
     obs = plant.reset({"object": name, "start_height_m": 0.05}, np.random.default_rng(0))
     _, tr = _run(plant, _hold_cmd(obs), 0.2)[-1]
@@ -146,14 +147,14 @@ def test_objects_rest_on_the_table(plant, name):
 
 def test_fragile_object_breaks_on_the_windowed_mean_force(plant):
     """The chip breaks when the digits' mean normal force over break_window_s exceeds 1.5 N, not before."""
-    obs = plant.reset({"object": "chip", "start_height_m": 0.0}, np.random.default_rng(0))
-    # both tips start on the table around the chip's edge: drive the carriage down to press the finger on it
+    obs = plant.reset({"object": "chip", "start_height_m": 0.002}, np.random.default_rng(0))
+    # both tips start 2 mm above the table around the chip's edge: drive the carriage down to press the finger on it
     rows = _run(plant, _hold_cmd(obs, pos_gain=100.0, vz=-0.3, acc=20.0), 0.06)
     forces = [t["obj_force"] for _, t in rows]
     broke = [t["broken"] for _, t in rows]
     assert broke[-1] == 1.0
     first = broke.index(1.0)
-    assert max(forces[:first]) <= plant.spec.break_force_n
+    assert first > 0 and max(forces[:first]) <= plant.spec.break_force_n
     assert plant.events and plant.events[0][0] == "object_broken"
     assert plant.events[0][1]["mean_force_n"] > plant.spec.break_force_n
 

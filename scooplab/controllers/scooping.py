@@ -167,6 +167,19 @@ def finger_a2_deg(obs: dict[str, float], side: str) -> float:
     return abs(theta0 - theta1) / 2.0
 
 
+def attack_angle_deg(obs: dict[str, float], side: str, tilt_deg: float) -> float:
+    """Angle psi (deg, 0..90) between finger ``side``'s surface and the support surface, from the encoders.
+
+    The surface line runs at -tilt in the gripper (= motor) frame (``prescoop_points``); the finger surface at
+    ``ddh.finger_state``'s phi. Paper A's "thumb attack angle" is this for the thumb.
+    """
+    a0, a1 = ddh.SIDE_AXES[side]
+    state = ddh.finger_state(ddh.theta_from_turns(obs[f"{a0}.pos"], a0), ddh.theta_from_turns(obs[f"{a1}.pos"], a1),
+                             side)
+    d = (float(state.phi_deg) + tilt_deg) % 180.0
+    return min(d, 180.0 - d)
+
+
 # --- parameters ------------------------------------------------------------------------------------------------
 
 _CFG = ("the authors' hss_domino_fast.yaml (high_speed_scooping/config; shared/reference/scooping_configs.csv)")
@@ -189,11 +202,12 @@ def safety_params(approach_travel_m: float = 0.25) -> dict[str, Param]:
             0.2, "the slam starts no sooner than this after the first tick (digits moving to their prescoop set "
             "points), s; ours", lo=0.0, hi=10.0),
         "settle_window_s": Param(
-            0.05, "and only once every axis |vel| stayed within settle_vel_turns_s this long, s; ours "
+            0.05, "and only once every watched axis |vel| stayed within settle_vel_turns_s this long, s; ours "
             "(a single slow tick may be an overshoot's turning point)", lo=0.0, hi=5.0),
         "settle_vel_turns_s": Param(
-            0.02, "axis speed that still counts as settled, turns/s; ours (the baseline a2 must not be read "
-            "while the digits move)", lo=0.0, hi=2.0),
+            0.005, "axis speed that still counts as settled, turns/s; ours (the baseline a2 must not be read "
+            "while the watched digit moves: 0.005 turns/s for settle_window_s = 0.05 s moves a2 < 0.1 deg, a third "
+            "of the collision threshold)", lo=0.0, hi=2.0),
         "settle_timeout_s": Param(
             3.0, "digits not settled this long after the first tick: abort, s; ours (digits_speed 5 settles "
             "in about 1.2 s)", lo=0.0, hi=30.0),
@@ -287,6 +301,11 @@ class SlamSequence(Controller):
     def _watched_a2(self, obs: dict[str, float]) -> float:
         raise NotImplementedError
 
+    def _watched_sides(self) -> tuple[str, ...]:
+        """The fingers whose a2 is watched: only their axes must settle before the slam (a limp finger at
+        pos_gain 0, as in hss_doritos, never settles and does not need to)."""
+        raise NotImplementedError
+
     def _smack_vel(self) -> float:
         return float(self.params["smack_vel_m_s"])
 
@@ -315,7 +334,8 @@ class SlamSequence(Controller):
 
     def _settled(self, obs: dict[str, float], t: float) -> bool:
         P = self.params
-        still = all(abs(obs[f"{a}.vel"]) <= P["settle_vel_turns_s"] for a in AXES)
+        axes = [a for side in self._watched_sides() for a in ddh.SIDE_AXES[side]]
+        still = all(abs(obs[f"{a}.vel"]) <= P["settle_vel_turns_s"] for a in axes)
         if not still:
             self._t_still = None
             return False
@@ -349,6 +369,8 @@ class SlamSequence(Controller):
                 self._acc_rev = self._reverse_acc(v_used)
                 self.collision = {"a2_deg": a2, "a2_init_deg": self._a2_init, "t": t, "tcp_vz": vz,
                                   "tcp_z": z, "reverse_acc_m_s2": self._acc_rev}
+                if "gripper_tilt_deg" in P:  # the thumb's attack angle (a direct pinch has none)
+                    self.collision["psi_deg"] = attack_angle_deg(obs, THUMB_SIDE, float(P["gripper_tilt_deg"]))
                 self.events.append(("collision_detected", dict(self.collision)))
                 self._enter(ScoopPhase.SCOOP, t)
             elif t - self._t_slam >= P["approach_timeout_s"]:
@@ -427,6 +449,9 @@ class Scooping(SlamSequence):
     def _watched_a2(self, obs: dict[str, float]) -> float:
         return finger_a2_deg(obs, THUMB_SIDE)
 
+    def _watched_sides(self) -> tuple[str, ...]:
+        return (THUMB_SIDE,)
+
 
 __all__ = ["AXES", "COMMAND_FIELDS", "PARAMS", "PrescoopPoints", "Scooping", "ScoopPhase", "SlamSequence",
-           "finger_a2_deg", "prescoop_points", "safety_params", "tip_setpoint_turns"]
+           "attack_angle_deg", "finger_a2_deg", "prescoop_points", "safety_params", "tip_setpoint_turns"]

@@ -24,7 +24,7 @@ def trial_files(run_dir: Path) -> list[Path]:
 
 
 CACHE_NAME = ".index-cache.json"  # in RUN_DIR; a cache of rows keyed by file, never trusted blindly
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: first_events columns
 
 
 def _row(path: Path) -> dict:
@@ -37,6 +37,13 @@ def _row(path: Path) -> dict:
     if isinstance(params, dict):
         for k, v in params.items():
             row.setdefault(k, v)
+    first = meta.get("first_events") or {}
+    if isinstance(first, dict):  # {"collision_detected": {"t": 1.2, "tcp_vz": -0.44}} -> collision_detected.t, ...
+        for kind, detail in first.items():
+            if isinstance(detail, dict):
+                for k, v in detail.items():
+                    if isinstance(v, (int, float)) and not isinstance(v, bool):
+                        row.setdefault(f"{kind}.{k}", v)
     return row
 
 

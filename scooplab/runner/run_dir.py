@@ -34,8 +34,17 @@ def default_run_dir(protocol: Protocol, root: Path = Path("runs")) -> Path:
     return root / protocol.name / time.strftime("%Y%m%d-%H%M%S", time.gmtime())
 
 
+MAX_STEM = 160  # file systems allow 255 bytes per name; temporaries and suffixes need the rest
+
+
 def trial_path(run_dir: Path, trial_id: str, suffix: str = ".mcap") -> Path:
-    return run_dir / "trials" / f"{trial_id}{suffix}"
+    """trials/<trial-id><suffix>; an id too long for a file name keeps its head and gets a hash of the whole
+    (the full id is in the file's metadata, which is what the index reads)."""
+    stem = trial_id
+    if len(stem.encode()) > MAX_STEM:
+        digest = hashlib.sha256(trial_id.encode()).hexdigest()[:16]
+        stem = f"{trial_id.encode()[:MAX_STEM - 18].decode(errors='ignore')}~{digest}"
+    return run_dir / "trials" / f"{stem}{suffix}"
 
 
 def prepare(run_dir: Path, protocol: Protocol, reps: int | None) -> None:

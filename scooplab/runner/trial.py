@@ -51,13 +51,13 @@ def run_trial(protocol: Protocol, spec: TrialSpec) -> TrialLog:
     judge = outcome.CRITERIA[protocol.criterion](params)
     max_ticks = int(np.ceil(params["max_time_s"] / dt)) + 2
     pose_every = max(1, int(round(1.0 / (POSE_RATE_HZ * dt))))
-    ctrl = controllers.make(spec.controller, params)
     plant = _plant(protocol)
     bodies: list = []
     rec = None
     verdict: tuple[str, str] | None = None
     tick = 0
     try:
+        ctrl = controllers.make(spec.controller, params)  # may reject the noise-drawn params (ValueError)
         obs = plant.reset(params, rng)
         bodies = plant.bodies()
         pose_fields = tuple(f"{b.name}.{s}" for b in bodies for s in POSE_SUFFIXES)
@@ -117,17 +117,26 @@ def run_trial(protocol: Protocol, spec: TrialSpec) -> TrialLog:
     return log
 
 
-def summarise(log: TrialLog) -> dict[str, float | None]:
-    """Timings worth a column in the run index: first contact, grasp start, hold start (s or None)."""
-    out: dict[str, float | None] = {"t_contact_s": None, "t_grasp_s": None, "t_hold_s": None}
+def summarise(log: TrialLog) -> dict[str, Any]:
+    """What is worth a column in the run index: first contact, grasp start, hold start (s or None), and the
+    first occurrence of every event kind (``first_events``: {kind or "phase.<name>": {"t": s, numeric detail}})
+    so a report can time a paper's phases from metadata alone, without knowing what the phases are here."""
+    out: dict[str, Any] = {"t_contact_s": None, "t_grasp_s": None, "t_hold_s": None}
     truth = log.channels.get("truth")
     if truth is not None and len(truth) and "ball_gripper" in truth.fields:
         touching = np.flatnonzero(truth.column("ball_gripper") > 0.5)
         if touching.size:
             out["t_contact_s"] = float(truth.time_s[touching[0]])
+    first: dict[str, dict[str, float]] = {}
     for e in log.events:
-        if e.kind == "phase" and e.detail.get("phase") == "closing" and out["t_grasp_s"] is None:
-            out["t_grasp_s"] = e.time_s
-        if e.kind == "phase" and e.detail.get("phase") == "hold" and out["t_hold_s"] is None:
-            out["t_hold_s"] = e.time_s
+        key = f"phase.{e.detail.get('phase')}" if e.kind == "phase" else e.kind
+        if key not in first:
+            nums = {k: float(v) for k, v in e.detail.items()
+                    if isinstance(v, (int, float)) and not isinstance(v, bool) and k != "t"}
+            first[key] = {"t": float(e.time_s), **nums}
+    out["first_events"] = first
+    if "phase.closing" in first:
+        out["t_grasp_s"] = first["phase.closing"]["t"]
+    if "phase.hold" in first:
+        out["t_hold_s"] = first["phase.hold"]["t"]
     return out

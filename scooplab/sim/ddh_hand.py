@@ -51,6 +51,11 @@ HAND_PARAMS: dict[str, Param] = {
                                         "torque 0.1 x 10 V / 10 ohm = 0.1 Nm; k = s vel_gain dt / (2 pi J) = 1.0 "
                                         "< 2 at 1 kHz for vel_gain 1 on the bare rotor, less with the links",
                                         lo=0.1, hi=100.0),
+    "vel_integrator_gain": Param(0.0, "ODrive vel_integrator_gain of every axis, Nm/turn: 0, paper A Sec. IV-A "
+                                 "'we implement the stiffness control ... as proportional-derivative (PD) motion "
+                                 "control' (the firmware default 0.333 would wind up against gravity and contact "
+                                 "loads: a digit at pos_gain 10 crept 0.5 deg/s and tripped the 0.3 deg collision "
+                                 "check mid-air)", lo=0.0, hi=100.0),
     "digit_mass_kg": Param(ddh.DIGIT_MASS_KG, "mass of each digit body (distal link + fingertip), kg (paper A: "
                            "25 g per digit)", lo=1e-3, hi=0.5),
     "link_mass_kg": Param(0.008, "mass of each proximal link and of the plain distal link, kg (assumed: printed "
@@ -58,9 +63,12 @@ HAND_PARAMS: dict[str, Param] = {
     "digit_friction": Param(0.5, "lateral friction of the thumb (its nail) and, unless finger_friction is set, "
                             "the finger; pairs are products: x 0.5 table = 0.25 so the thumb slides, x 0.5 object "
                             "= 0.25, which scoops (DESIGN: card-nail 1.0 jams, 0.25 scoops)", lo=0.0, hi=2.0),
-    "finger_friction": Param(-1.0, "lateral friction of the finger (L) digit; -1 = digit_friction. A higher value "
-                             "(a rubber-tipped finger) lets it pin the object while the thumb pushes", lo=-1.0,
-                             hi=2.0),
+    "finger_friction": Param(2.0, "lateral friction of the finger (L) digit; -1 = digit_friction. 2.0: a rubbery "
+                             "fingertip pad, pair value 1.0 on the 0.5 objects (rubber on plastic 0.8-1.2), assumed: "
+                             "paper A's finger 'keeps pushing down on the object' while the thumb pushes under it, "
+                             "which it can only do by friction. Domino, 12 jittered trials each at 2 kHz: with 0.5 "
+                             "(pair 0.25) scoop 1/12, pinch 0/12; with 2.0 scoop 4/12, pinch 5/12",
+                             lo=-1.0, hi=4.0),
     "thumb_nail_half_m": Param(0.00015, "half thickness of the thumb's nail (its flat face), m: a 0.3 mm nail "
                                "(assumed); at the attack angle its leading edge rides ~0.17 mm above the table, "
                                "low on a 0.75 mm card's rounded edge", lo=5e-5, hi=0.005),
@@ -140,7 +148,8 @@ class DDHHand:
         self.v_max, self.a_max = P["arm_speed_max_m_s"], P["arm_acc_max_m_s2"]
         self.carriage_force = [P["carriage_force_n"]] * 3
         cfg = AxisConfig(phase_resistance_ohm=P["motor_phase_resistance_ohm"],
-                         motor_torque_constant=P["motor_torque_constant_nm_a"])
+                         motor_torque_constant=P["motor_torque_constant_nm_a"],
+                         vel_integrator_gain=P["vel_integrator_gain"])
         self.axes = {a: AxisController(cfg, dt) for a in AXIS_ORDER}
         self._dir = {a: ddh.MOTOR_DIR[a] for a in AXIS_ORDER}
         # turns = dir (theta - link_offset) / 360 + offset, inlined (ddh.turns_from_theta goes through numpy)
@@ -242,9 +251,9 @@ class DDHHand:
             a0, a1 = ddh.SIDE_AXES[side]
             self.motor_joints[a0], self.motor_joints[a1] = f.prox
             mu = P["finger_friction"] if side == "L" and P["finger_friction"] >= 0 else P["digit_friction"]
-            p.changeDynamics(b, f.digit, lateralFriction=mu, restitution=0.0)
-            if f.nail >= 0:
-                p.changeDynamics(b, f.nail, lateralFriction=mu, restitution=0.0)
+            for j in (f.digit, f.nail):
+                if j >= 0:
+                    p.changeDynamics(b, j, lateralFriction=mu, restitution=0.0)
         # free the revolute joints of PyBullet's default velocity motors
         revolute = [j for j in range(n) if jtypes[j] == p.JOINT_REVOLUTE]
         p.setJointMotorControlArray(b, revolute, p.VELOCITY_CONTROL, forces=[0.0] * len(revolute))

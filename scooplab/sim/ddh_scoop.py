@@ -68,6 +68,14 @@ PARAMS: dict[str, Param] = {
                               "(centre finger_offset short of the finger's prescoop point); 'centred' = under the "
                               "gripper's centre line (direct pinch, gripper_tilt_deg = 90)",
                               choices=("scoop", "centred")),
+    "object_dx_m": Param(0.0, "placement error of the object along the scooping direction (world x), m: where a "
+                         "person puts the object differs by a few mm from trial to trial (declare it as noise)",
+                         lo=-0.05, hi=0.05),
+    "object_yaw_deg": Param(0.0, "placement error of the object's heading about the vertical, deg (noise, as "
+                            "object_dx_m)", lo=-45.0, hi=45.0),
+    "support_wall": Param("none", "a vertical wall on the table: 'none', or 'far': touching the object's far end "
+                          "(beyond the finger), as the book of paper A's Table I leans on one",
+                          choices=("none", "far")),
     "break_window_s": Param(0.003, "window of the mean digit normal force that breaks a fragile object, s "
                             "(DESIGN: 2-5 ms; per-step peaks scale with 1/dt)", lo=0.0005, hi=0.05),
     **HAND_PARAMS,
@@ -146,7 +154,11 @@ class DDHScoopPlant(SimPlant):
         x_f = d * math.cos(tilt) + f_dist * MM
         fg = P["finger_prescoop_position"] * length
         x_obj = x_f - (fg - length / 2) if P["object_placement"] == "scoop" else d * math.cos(tilt)
-        self.obj = O.build_object(p, self.spec, (x_obj, 0.0, self.spec.size[2] / 2))
+        x_obj += P["object_dx_m"]
+        self.obj = O.build_object(p, self.spec, (x_obj, 0.0, self.spec.size[2] / 2),
+                                  yaw=math.radians(P["object_yaw_deg"]))
+        self.wall = (O.build_wall(p, x_obj + length / 2 * math.cos(math.radians(P["object_yaw_deg"])))
+                     if P["support_wall"] == "far" else -1)
         self._fragile = math.isfinite(self.spec.break_force_n)
         n_win = max(1, int(round(P["break_window_s"] / self.physics.timestep_s)))
         self._force_win = [0.0] * n_win
@@ -246,13 +258,19 @@ class DDHScoopPlant(SimPlant):
         else:
             obj = Body("object", "box", tuple(s.size), (0.9, 0.85, 0.7, 1.0))
         out = [Body("table", "box", tuple(2 * v for v in O.TABLE_HALF), (0.5, 0.45, 0.4, 1.0)), obj]
+        if self.wall >= 0:
+            out.append(Body("wall", "box", tuple(2 * v for v in O.WALL_HALF), (0.6, 0.6, 0.65, 1.0)))
         return out + self.hand.bodies()
 
     def poses(self) -> list[float]:
         p = self._p
         out = [0.0, 0.0, -O.TABLE_HALF[2], 0.0, 0.0, 0.0, 1.0]
         pos, orn = p.getBasePositionAndOrientation(self.obj)
-        return out + list(pos) + list(orn) + self.hand.poses()
+        out += list(pos) + list(orn)
+        if self.wall >= 0:
+            pos, orn = p.getBasePositionAndOrientation(self.wall)
+            out += list(pos) + list(orn)
+        return out + self.hand.poses()
 
     def diverged(self) -> str | None:
         x, y, z = self._obj_pos

@@ -36,7 +36,12 @@ OBJECTS: dict[str, ObjectSpec] = {
     "domino_block": ObjectSpec(
         "domino_block", "box", (43 * MM, 21 * MM, 3 * MM), 0.004, 0.5, math.inf,
         "43 x 3 mm from hss_domino_fast; width 21 mm (a domino is twice as long as wide); 4 g (2.7 cm^3 of "
-        "~1.5 g/cm^3 plastic); moulded edges rounded at 1 mm", 1.0 * MM),
+        "~1.5 g/cm^3 plastic); moulded edges rounded at 1 mm, assumed. The rounding decides both of its rows, in "
+        "opposite directions (12 jittered trials of table1.toml each, 2 kHz): sharp edges pinch 11/12, scoop "
+        "0/12 (the nail only pushes a vertical face along); 1 mm pinch 5/12, scoop 4/12; full 1.5 mm rounding "
+        "pinch 0/12 (the tips close on its lower rounding and squeeze it up and out), scoop 8/12. Rigid contacts "
+        "cannot show what lets a real nail under a sharp edge (paper A: a thumb harder than the object)",
+        1.0 * MM),
     "go_stone": ObjectSpec(
         "go_stone", "lens", (23 * MM, 23 * MM, 6 * MM), 0.005, 0.5, math.inf,
         "23 mm diameter, 6 mm thick (hss_go_fast): a lens of two spherical caps (stacked discs); 5 g (glass or "
@@ -53,16 +58,19 @@ OBJECTS: dict[str, ObjectSpec] = {
         "(2 x 0.1 Nm at ~0.1 m) is about 2 N, so only a stiff pinch against the table or both digits reaches it; "
         "baked edges rounded at 1 mm", 1.0 * MM),
     "chip": ObjectSpec(
-        "chip", "box", (50 * MM, 35 * MM, 1.5 * MM), 0.002, 0.5, 1.5,
-        "a potato chip as a flat 50 x 35 x 1.5 mm plate (its curvature is not modelled); 2 g; breaks at a 1.5 N "
+        "chip", "box", (40 * MM, 35 * MM, 1.5 * MM), 0.002, 0.5, 1.5,
+        "a tortilla chip as a flat 40 x 35 x 1.5 mm plate: 40 mm from hss_doritos, whose 3 mm thickness is the "
+        "chip's curvature, not modelled; 2 g; breaks at a 1.5 N "
         "windowed mean digit force (chip fracture forces are 1-3 N); edges fully round", 0.75 * MM),
     "acrylic_block": ObjectSpec(
-        "acrylic_block", "box", (40 * MM, 40 * MM, 10 * MM), 0.019, 0.5, math.inf,
-        "40 x 40 x 10 mm acrylic (PMMA 1.18 g/cm^3: 19 g); size assumed; sharp cut edges"),
+        "acrylic_block", "box", (33 * MM, 33 * MM, 4 * MM), 0.005, 0.5, math.inf,
+        "33 x 4 mm from hss_scoop_spd_exp, square (width assumed); PMMA 1.18 g/cm^3: 5 g; cut edges broken "
+        "(deburred) at 1 mm, assumed: rounding below ~1 mm on a 4 mm block made it jitter on the table (edge "
+        "cylinders of 0.3-0.5 mm radius: 7-23 % of ticks in contact at rest)", 1.0 * MM),
     "book": ObjectSpec(
-        "book", "box", (150 * MM, 100 * MM, 15 * MM), 0.2, 0.5, math.inf,
-        "a small paperback 150 x 100 x 15 mm, 200 g, size assumed; spine and edges rounded at 2 mm (the wall it "
-        "leans on in Table I is not built yet: it lies flat)", 2.0 * MM),
+        "book", "box", (148 * MM, 210 * MM, 8 * MM), 0.2, 0.5, math.inf,
+        "148 x 8 mm from hss_wall_book (an A5 notebook, 148 x 210 mm, scooped across its short side); 80 sheets "
+        "of 80 g/m^2 paper: 0.2 kg; spine and edges rounded at 2 mm", 2.0 * MM),
 }
 
 TABLE_FRICTION = 0.5
@@ -73,6 +81,17 @@ def build_table(p) -> int:
     """A static box whose top face is z = 0 (a primitive: its margin is inside it)."""
     shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=list(TABLE_HALF))
     body = p.createMultiBody(0.0, shape, -1, [0.0, 0.0, -TABLE_HALF[2]])
+    p.changeDynamics(body, -1, lateralFriction=TABLE_FRICTION, restitution=0.0)
+    return body
+
+
+WALL_HALF = (0.005, 0.15, 0.1)  # a 10 mm thick, 300 mm wide, 200 mm high wall (its size does not matter)
+
+
+def build_wall(p, x_face: float) -> int:
+    """A static vertical wall whose face toward -x is the plane x = `x_face` (world, m), standing on the table."""
+    shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=list(WALL_HALF))
+    body = p.createMultiBody(0.0, shape, -1, [x_face + WALL_HALF[0], 0.0, WALL_HALF[2]])
     p.changeDynamics(body, -1, lateralFriction=TABLE_FRICTION, restitution=0.0)
     return body
 
