@@ -210,12 +210,15 @@ def report(run_dir, fmt, out_dir):
 @click.option("--resim", is_flag=True, help="Also re-simulate the trial and compare every channel bit for bit.")
 @click.option("--rerun", "rrd", type=click.Path(path_type=Path), default=None,
               help="Write the trial's Rerun recording (built from the MCAP file) here.")
-def replay(trial, resim, rrd):
+@click.option("--figure", "figure", type=click.Path(path_type=Path), default=None,
+              help="Write a paper A Fig. 4-like timeline PNG of the trial (set points, gains, height, speed) here.")
+def replay(trial, resim, rrd, figure):
     """Re-check one logged TRIAL: re-judge, controller replay, and optionally re-simulation.
 
     \b
     Example:
       scooplab replay runs/t1/trials/reactive__ball_speed_m_s=0.8955__offset_mm=46__r000.mcap --resim
+      scooplab replay runs/a1/trials/scooping__object=domino_block__r000.mcap --figure fig4.png
     """
     from scooplab.log.mcap_io import LogError, read_trial
     from scooplab.replay import replay as run_checks
@@ -226,14 +229,22 @@ def replay(trial, resim, rrd):
             from scooplab.log.rerun_io import write_rrd
 
             write_rrd(rrd, read_trial(trial))
+        if figure is not None:
+            from scooplab.report.scooping_figures import trial_timeline
+
+            try:
+                trial_timeline(trial, figure)
+            except OSError as e:  # an unwritable figure path; reading errors arrive as LogError
+                _fail(f"{figure}: {e.strerror or e}")
     except LogError as e:
         _fail(str(e))
     except ProtocolError as e:
         _fail(f"the attached protocol: {e}")
     for v in verdicts:
         click.echo(f"{'PASS' if v.ok else 'FAIL'}  {v.check:10s} {v.detail}")
-    if rrd is not None:
-        click.echo(f"wrote {rrd}")
+    for path in (rrd, figure):
+        if path is not None:
+            click.echo(f"wrote {path}")
     if not all(v.ok for v in verdicts):
         sys.exit(1)
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from scooplab import controllers, outcome
-from scooplab.log.mcap_io import read_trial
+from scooplab.log.mcap_io import LogError, read_trial
 from scooplab.log.trial_log import TrialLog
 from scooplab.protocol import loads
 
@@ -99,9 +99,19 @@ def resimulate(log: TrialLog) -> tuple[Verdict, TrialLog | None]:
     return Verdict("resim", True, f"{len(log.channels)} channels, {n} values identical bit for bit"), fresh
 
 
+REQUIRED_META = ("trial_id", "controller", "params", "outcome", "reason", "criterion", "rep", "seed")
+
+
 def replay(path: str | Path, resim: bool = False) -> list[Verdict]:
-    """All checks on one trial file. Raises LogError for an unreadable file."""
+    """All checks on one trial file. Raises LogError for an unreadable file or one that is not a trial log."""
     log = read_trial(path)
+    missing = [k for k in REQUIRED_META if k not in log.meta]
+    if missing:
+        raise LogError(path, f"not a scooplab trial log: its metadata lacks {', '.join(missing)}")
+    if not isinstance(log.meta["params"], dict) or log.meta["criterion"] not in outcome.CRITERIA:
+        raise LogError(path, "not a scooplab trial log: unknown criterion or malformed params")
+    if log.meta["outcome"] != "error" and ("truth" not in log.channels or "cmd" not in log.channels):
+        raise LogError(path, "not a scooplab trial log: no truth or cmd channel")
     verdicts = [rejudge(log), replay_controller(log)]
     if resim:
         verdicts.append(resimulate(log)[0])

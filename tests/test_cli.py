@@ -44,6 +44,12 @@ def test_replay_of_a_bad_file_is_one_line_exit_2(tmp_path, content):
     assert r.exit_code == 2 and "Traceback" not in r.output and str(f) in r.output
 
 
+def test_replay_of_a_valid_mcap_that_is_not_a_trial_log_is_one_line_exit_2(good):
+    """tests/mcap_samples' log is a well-formed MCAP without a trial's metadata (no criterion, no params)."""
+    r = CliRunner().invoke(main, ["replay", str(good)])
+    assert r.exit_code == 2 and "Traceback" not in r.output and "not a scooplab trial log" in r.output
+
+
 def test_report_of_a_non_run_dir(tmp_path):
     r = CliRunner().invoke(main, ["report", str(tmp_path)])
     assert r.exit_code == 2 and "not a run directory" in r.output

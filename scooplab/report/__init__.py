@@ -18,7 +18,11 @@ def build(run_dir: Path, fmt: str = "table", out_dir: Path | None = None) -> str
     parts = []
     for paper in papers:
         sub = df[df["paper"] == paper]
-        if paper == "B":
+        if paper == "A":
+            from scooplab.report.scooping import scooping_report
+
+            parts.append(scooping_report(sub, out_dir, fmt, run_name=Path(run_dir).name))
+        elif paper == "B":
             from scooplab.report.tactile import tactile_report
 
             parts.append(tactile_report(sub, out_dir, fmt))

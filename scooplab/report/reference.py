@@ -1,6 +1,7 @@
 """The papers' published numbers, shipped as package data (``scooplab/report/data/*.csv``).
 
-Only paper B's Table I (Lynch & McGinn, tactile sensing for grasping a rolling ball) is parsed here.
+Parsed here: paper B's Table I (Lynch & McGinn, tactile sensing for grasping a rolling ball) and paper A's
+Table I (high-speed scooping with a direct-drive hand).
 """
 
 from __future__ import annotations
@@ -13,7 +14,14 @@ from importlib import resources
 
 import pandas as pd
 
-__all__ = ["TACTILE_TABLE1_COLUMNS", "parse_p_value", "read_data_text", "tactile_table1"]
+__all__ = [
+    "SCOOPING_TABLE1_COLUMNS",
+    "TACTILE_TABLE1_COLUMNS",
+    "parse_p_value",
+    "read_data_text",
+    "scooping_table1",
+    "tactile_table1",
+]
 
 #: The columns of ``tactile_table1.csv``, in file order.
 TACTILE_TABLE1_COLUMNS = (
@@ -118,4 +126,48 @@ def _tactile_table1_parsed() -> pd.DataFrame:
         n = out[f"{side}_n"].to_numpy(dtype=float)
         pct = out[f"{side}_success_pct"].to_numpy(dtype=float)
         out[f"{side}_successes"] = [int(round(a * b / 100.0)) for a, b in zip(n, pct, strict=True)]
+    return out
+
+
+#: The columns of ``scooping_table1.csv`` (paper A), in file order.
+SCOOPING_TABLE1_COLUMNS = (
+    "object",
+    "method",
+    "thumb_speed",
+    "slamming_speed_m_s",
+    "pgain_finger_initial",
+    "pgain_thumb_initial",
+    "pgain_finger_final",
+    "pgain_thumb_final",
+    "attack_angle_deg",
+    "successes",
+    "trials",
+)
+
+
+def scooping_table1() -> pd.DataFrame:
+    """Paper A's Table I as published (a fresh copy on every call; the file is parsed once).
+
+    Returns:
+        The 13 rows in the paper's order with the CSV's columns: ``object``, ``method`` (``direct_pinch``,
+        ``scoop``, ``scoop_wall``) and ``thumb_speed`` (``low`` / ``high``, ``""`` where not given) as
+        strings; ``slamming_speed_m_s`` (m/s), the four P-gains, ``attack_angle_deg`` (deg, NaN for the
+        direct pinch's N/A) as floats; ``successes`` and ``trials`` as ints.
+    """
+    return _scooping_table1_parsed().copy()
+
+
+@functools.lru_cache(maxsize=1)
+def _scooping_table1_parsed() -> pd.DataFrame:
+    raw = pd.read_csv(io.StringIO(read_data_text("scooping_table1.csv")), dtype=str, keep_default_na=False)
+    missing = set(SCOOPING_TABLE1_COLUMNS) - set(raw.columns)
+    if missing:
+        raise ValueError(f"scooping_table1.csv lacks columns {sorted(missing)}")
+    out = raw[list(SCOOPING_TABLE1_COLUMNS)].copy()
+    for col in ("object", "method", "thumb_speed"):
+        out[col] = out[col].str.strip()
+    for col in SCOOPING_TABLE1_COLUMNS[3:9]:
+        out[col] = pd.to_numeric(out[col].replace({"": None}), errors="raise").astype(float)
+    for col in ("successes", "trials"):
+        out[col] = out[col].astype("int64")
     return out

@@ -30,7 +30,8 @@ obj_finger / obj_thumb (1 when touching the table, the finger L, the thumb R), o
 centre lies inside the quadrilateral distal joint L - tip L - tip R - distal joint R, in the hand's plane; a
 fingertip pinch holds it at the tips, outside), obj_pinched (1 when touching both digits and not the table),
 obj_force (N: the digits' total normal force on the object, mean over the last ``break_window_s``), broken
-(1 once that mean exceeded the object's break force; latched, also appended to ``events``), tip positions
+(1 once that mean exceeded the object's break force; latched, also appended to ``events``; the first tick the
+object is pinched off the table is the event ``object_pinched``), tip positions
 (tipL.x/z, tipR.x/z, m, world), axis_errors (ODrive axes in error, e.g. overspeed), loop_err (m).
 """
 
@@ -165,6 +166,7 @@ class DDHScoopPlant(SimPlant):
         self._force_sum = 0.0
         self._k = 0
         self.broken = False
+        self._pinched_once = False
         self._digits = {j: s for s, f in self.hand.fingers.items() for j in (f.digit, f.nail) if j >= 0}
         self._read_state()
         return self.observe()
@@ -191,6 +193,10 @@ class DDHScoopPlant(SimPlant):
                 self._window_force()
         self.t += self.physics.control_timestep_s
         self._read_state()
+        if not self._pinched_once and self._touch["L"] and self._touch["R"] and not self._obj_table:
+            # paper A's "pinch grasp obtained": the end of the dynamic interaction that began at the collision
+            self._pinched_once = True
+            self.events.append(("object_pinched", {"t": self.t, "obj_z_m": self._obj_pos[2]}))
 
     def _hand_force(self) -> float:
         return sum(c[9] for c in self._p.getContactPoints(self.obj, self.hand.body) if c[8] <= 0.0)

@@ -1,0 +1,709 @@
+"""Paper A's report (high-speed scooping with a direct-drive hand): Table I side by side with the paper, the
+paired comparisons, the interaction duration and the claims of Sec. IV-B checked on the run.
+
+Trials -> Table I rows. ``method`` is ``direct_pinch`` for the direct-pinch controller, ``scoop_wall`` when
+the parameter ``support_wall`` is ``"far"``, else ``scoop``; a trial goes to the paper row of its
+``object`` and method. Where an object has two scoop rows: by P-gains when the rows' gains differ (the
+fragile cracker / chip rows: (finger_prescoop_stiffness, thumb_prescoop_stiffness, finger_grasp_stiffness,
+thumb_grasp_stiffness) must equal the row's initial / final gains), else by thumb speed (the acrylic rows:
+the lowest ``digits_speed`` of the run's trials is "low", the highest "high"). Trials matching no row are
+listed apart ("not in Table I") with the reason, never dropped.
+
+Counting. ``trials`` = successes + failures; ``aborted`` (the controller gave up: no collision in time) and
+``error`` trials are counted apart and left out of the rates, as in paper B's report. A broken object is a
+failure (the outcome criterion fails it), also counted in ``broken``. Every number comes from the trial
+index (MCAP metadata); nothing is re-simulated.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats as sps
+
+from . import render
+from .reference import SCOOPING_TABLE1_COLUMNS, scooping_table1
+from .stats import format_p, wilson_interval
+from .tactile_data import counts
+from .tactile_findings import Finding
+
+__all__ = [
+    "ALPHA",
+    "COMPARISON_COLUMNS",
+    "TABLE1_COLUMNS",
+    "Finding",
+    "assign_rows",
+    "comparisons",
+    "findings",
+    "fisher_p",
+    "prepare",
+    "row_labels",
+    "scooping_report",
+    "table1",
+]
+
+ALPHA = 0.05
+INTERACTION_LIMIT_S = 0.3  # the paper: "the duration of dynamic interaction less than 0.3 s"
+INTERACTION_SHARE = 0.9  # reproduced when at least this share of the successful scoops is under the limit
+MOST = 0.5  # "both methods pick it" / "the book is picked": success rate at least this
+_GAIN_TOL = 1e-6
+
+#: Trial parameters giving (finger initial, thumb initial, finger final, thumb final) P-gains, per method.
+SCOOP_GAINS = ("finger_prescoop_stiffness", "thumb_prescoop_stiffness", "finger_grasp_stiffness",
+               "thumb_grasp_stiffness")
+PINCH_GAINS = ("open_stiffness", "open_stiffness", "grasp_stiffness", "grasp_stiffness")
+PAPER_GAINS = ("pgain_finger_initial", "pgain_thumb_initial", "pgain_finger_final", "pgain_thumb_final")
+_USED = ("controller", "object", "support_wall", "digits_speed", "outcome", "collision_detected.tcp_vz",
+         "collision_detected.psi_deg", "collision_detected.t", "phase.lift.t", "object_broken.t", "object_pinched.t",
+         *SCOOP_GAINS, "open_stiffness", "grasp_stiffness")
+
+OBJECT_NAMES = {"domino_block": "domino block", "go_stone": "Go stone", "thin_plastic_card": "thin plastic card",
+                "cracker": "cracker", "chip": "chip", "acrylic_block": "acrylic block", "book": "book"}
+METHOD_NAMES = {"direct_pinch": "direct pinch", "scoop": "scoop", "scoop_wall": "scoop on a wall"}
+
+_SIM = SCOOPING_TABLE1_COLUMNS  # the simulated values carry the paper CSV's names
+_PAPER = tuple(f"paper_{c}" for c in _SIM[3:])
+_EXTRA = ("success_pct", "ci_low_pct", "ci_high_pct", "paper_success_pct", "paper_ci_low_pct",
+          "paper_ci_high_pct", "aborted", "errors", "broken", "failures_after_pinch", "digits_speed",
+          "interaction_n", "interaction_median_s", "interaction_max_s", "interaction_success_n",
+          "interaction_success_under_n")
+#: Columns of :func:`table1`, in order.
+TABLE1_COLUMNS = _SIM + _PAPER + _EXTRA
+_INT_COLUMNS = ("successes", "trials", "paper_successes", "paper_trials", "aborted", "errors", "broken",
+                "failures_after_pinch", "interaction_n", "interaction_success_n", "interaction_success_under_n")
+#: Columns of :func:`comparisons`, in order (rows are 1-based paper Table I rows).
+COMPARISON_COLUMNS = ("comparison", "object", "group_a", "group_b", "paper_row_a", "paper_row_b",
+                      "sim_a_successes", "sim_a_trials", "sim_b_successes", "sim_b_trials", "sim_p",
+                      "paper_a_successes", "paper_a_trials", "paper_b_successes", "paper_b_trials", "paper_p")
+
+
+# ------------------------------------------------------------------------------------------------ statistics
+def fisher_p(s1: int, n1: int, s2: int, n2: int) -> float:
+    """Two-sided Fisher exact p of successes ``s1/n1`` vs ``s2/n2``; NaN when a group is empty."""
+    if not n1 or not n2:
+        return math.nan
+    return float(sps.fisher_exact([[s1, n1 - s1], [s2, n2 - s2]])[1])
+
+
+def _min_fisher_p(n1: int, n2: int) -> float:
+    """The smallest p Fisher's test can give with these group sizes (all of one vs none of the other)."""
+    return fisher_p(n1, n1, 0, n2)
+
+
+# ---------------------------------------------------------------------------------------------- row mapping
+def _paper_gains(ref: pd.DataFrame) -> list[tuple[float, ...]]:
+    return [tuple(float(r[c]) for c in PAPER_GAINS) for _, r in ref.iterrows()]
+
+
+def row_labels() -> list[str]:
+    """A short name per paper Table I row, e.g. ``"cracker, scoop, low gains"``, in the paper's order."""
+    return list(_row_labels())
+
+
+@functools.lru_cache(maxsize=1)
+def _row_labels() -> tuple[str, ...]:
+    ref = scooping_table1()
+    gains = _paper_gains(ref)
+    labels = []
+    for i, r in ref.iterrows():
+        label = f"{OBJECT_NAMES.get(r['object'], r['object'])}, {METHOD_NAMES.get(r['method'], r['method'])}"
+        twins = [j for j in ref.index if j != i and (ref.loc[j, "object"], ref.loc[j, "method"])
+                 == (r["object"], r["method"])]
+        if r["thumb_speed"]:
+            label += f", {r['thumb_speed']} thumb speed"
+        elif twins:
+            label += ", low gains" if sum(gains[i]) < sum(gains[twins[0]]) else ", high gains"
+        labels.append(label)
+    return tuple(labels)
+
+
+def _method(controller: object, wall: object) -> str:
+    if str(controller) == "direct_pinch":
+        return "direct_pinch"
+    return "scoop_wall" if str(wall) == "far" else "scoop"
+
+
+def _num(v: object) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def _trial_gains(d: pd.DataFrame) -> list[tuple[float, ...]]:
+    """Per trial (finger initial, thumb initial, finger final, thumb final) P-gains from its method's params."""
+    pinch = zip(*(d[c] for c in PINCH_GAINS), strict=True)
+    scoop = zip(*(d[c] for c in SCOOP_GAINS), strict=True)
+    return [tuple(_num(v) for v in (p if m == "direct_pinch" else s))
+            for m, p, s in zip(d["method"], pinch, scoop, strict=True)]
+
+
+def prepare(trials: pd.DataFrame) -> pd.DataFrame:
+    """Paper A's trials of the index with derived columns (the input is not modified).
+
+    Keeps the ``paper == "A"`` rows when a ``paper`` column exists; a column of ``_USED`` the index lacks is
+    NaN. Adds ``method``, ``gains`` (finger/thumb initial, finger/thumb final P-gains), ``success``,
+    ``valid`` (success or failure), ``is_error`` (any other outcome), ``is_aborted``, ``broken`` (an
+    ``object_broken`` event), ``lifted`` (the lift phase was reached: grasp gains set), ``slam_m_s`` (|TCP z
+    speed| at the collision, m/s), ``psi_deg`` (thumb attack angle at the collision, deg), ``interaction_s``
+    (first tick pinched off the table - collision detection, s; the plant's ``object_pinched`` event),
+    ``table_row`` (0-based paper row, -1 for none) and ``why`` (why a
+    trial is in no row).
+    """
+    d = trials.copy()
+    if "paper" in d.columns:
+        d = d[d["paper"].astype(str).str.strip().str.upper() == "A"].copy()
+    for col in _USED:
+        if col not in d.columns:
+            d[col] = math.nan
+    d["object"] = d["object"].astype(str).str.strip()
+    d["method"] = [_method(c, w) for c, w in zip(d["controller"], d["support_wall"], strict=True)]
+    d["gains"] = _trial_gains(d)
+    outcome = d["outcome"].astype(str).str.strip().str.lower()
+    d["success"] = outcome.eq("success").to_numpy()
+    d["valid"] = outcome.isin(["success", "failure"]).to_numpy()
+    d["is_error"] = ~d["valid"]
+    d["is_aborted"] = outcome.eq("aborted").to_numpy()
+    num = {c: pd.to_numeric(d[c], errors="coerce").astype(float) for c in _USED[5:11]}
+    d["broken"] = num["object_broken.t"].notna()
+    d["lifted"] = num["phase.lift.t"].notna()
+    d["slam_m_s"] = num["collision_detected.tcp_vz"].abs()
+    d["psi_deg"] = num["collision_detected.psi_deg"]
+    d["interaction_s"] = num["object_pinched.t"] - num["collision_detected.t"]
+    d["digits_speed"] = pd.to_numeric(d["digits_speed"], errors="coerce").astype(float)
+    d["table_row"], d["why"] = assign_rows(d)
+    return d
+
+
+def _same_gains(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    return all(abs(x - y) <= _GAIN_TOL for x, y in zip(a, b, strict=True))
+
+
+def _by_gains(g: pd.DataFrame, cand: list[int], gains: list, rows: pd.Series, why: pd.Series) -> None:
+    for i, tg in g["gains"].items():
+        hit = [r for r in cand if _same_gains(tg, gains[r])]
+        if hit:
+            rows[i] = hit[0]
+        else:
+            why[i] = "P-gains match none of the paper's rows for this object: " + ", ".join(
+                _gains_text(gains[r]) for r in cand)
+
+
+def _by_speed(g: pd.DataFrame, cand: list[int], ref: pd.DataFrame, rows: pd.Series, why: pd.Series) -> None:
+    speeds = sorted(g["digits_speed"].dropna().unique())
+    if len(speeds) < 2:
+        why[g.index] = "one thumb speed (digits_speed) only in the run: low or high cannot be told"
+        return
+    by_label = {ref.loc[r, "thumb_speed"]: r for r in cand}
+    for i, s in g["digits_speed"].items():
+        if s == speeds[0] and "low" in by_label:
+            rows[i] = by_label["low"]
+        elif s == speeds[-1] and "high" in by_label:
+            rows[i] = by_label["high"]
+        else:
+            why[i] = f"digits_speed {s:g} is between the run's low ({speeds[0]:g}) and high ({speeds[-1]:g})"
+
+
+def assign_rows(d: pd.DataFrame, ref: pd.DataFrame | None = None) -> tuple[pd.Series, pd.Series]:
+    """The paper Table I row of each trial (see the module docstring).
+
+    Args:
+        d: trials with ``object``, ``method``, ``gains`` and ``digits_speed`` (as :func:`prepare` makes).
+        ref: the paper's table (default :func:`scooping_table1`).
+
+    Returns:
+        ``(rows, why)`` aligned with ``d``: the 0-based paper row (-1 for none) and, for -1, the reason.
+    """
+    ref = scooping_table1() if ref is None else ref
+    gains = _paper_gains(ref)
+    rows = pd.Series(-1, index=d.index, dtype="int64")
+    why = pd.Series("", index=d.index, dtype=object)
+    for (obj, method), g in d.groupby(["object", "method"], sort=False):
+        cand = [int(i) for i in ref.index[(ref["object"] == obj) & (ref["method"] == method)]]
+        if len(cand) == 1:
+            rows[g.index] = cand[0]
+        elif not cand:
+            why[g.index] = f"Table I has no {METHOD_NAMES.get(method, method)} row for {obj}"
+        elif len({gains[r] for r in cand}) == len(cand):
+            _by_gains(g, cand, gains, rows, why)
+        else:
+            _by_speed(g, cand, ref, rows, why)
+    return rows, why
+
+
+# -------------------------------------------------------------------------------------------------- Table I
+def _gains_text(g: tuple[float, ...]) -> str:
+    """E.g. ``"(30, 60) -> (100, 100)"``: (finger, thumb) initial -> final."""
+    return f"({g[0]:g}, {g[1]:g}) -> ({g[2]:g}, {g[3]:g})"
+
+
+def _mode(values) -> object:
+    vals = [v for v in values if not (isinstance(v, float) and math.isnan(v))]
+    return Counter(vals).most_common(1)[0][0] if vals else None
+
+
+def _mean(s: pd.Series) -> float:
+    s = s.dropna()
+    return float(s.mean()) if len(s) else math.nan
+
+
+def _pct_ci(s: int, n: int) -> tuple[float, float, float]:
+    if not n:
+        return (math.nan,) * 3
+    lo, hi = wilson_interval(s, n)
+    return (100.0 * s / n, 100.0 * lo, 100.0 * hi)
+
+
+def _interaction(g: pd.DataFrame) -> dict[str, float]:
+    t = g["interaction_s"].dropna()
+    ok = g.loc[g["success"], "interaction_s"].dropna()
+    return {
+        "interaction_n": len(t),
+        "interaction_median_s": float(t.median()) if len(t) else math.nan,
+        "interaction_max_s": float(t.max()) if len(t) else math.nan,
+        "interaction_success_n": len(ok),
+        "interaction_success_under_n": int((ok < INTERACTION_LIMIT_S).sum()),
+    }
+
+
+def _sim_row(ref_row: pd.Series, g: pd.DataFrame) -> dict[str, object]:
+    c = counts(g)
+    gains = _mode(g["gains"]) or (math.nan,) * 4
+    scoop = ref_row["method"] != "direct_pinch"
+    row: dict[str, object] = {k: ref_row[k] for k in _SIM[:3]}
+    row |= {"slamming_speed_m_s": _mean(g["slam_m_s"]), **dict(zip(PAPER_GAINS, gains, strict=True))}
+    row |= {"attack_angle_deg": _mean(g["psi_deg"]) if scoop else math.nan, "successes": c.successes,
+            "trials": c.n}
+    row["success_pct"], row["ci_low_pct"], row["ci_high_pct"] = _pct_ci(c.successes, c.n)
+    row |= {"aborted": int(g["is_aborted"].sum()), "errors": int((g["is_error"] & ~g["is_aborted"]).sum()),
+            "broken": int(g["broken"].sum()),
+            "failures_after_pinch": int((g["valid"] & ~g["success"] & g["lifted"]).sum()),
+            "digits_speed": _mode(g["digits_speed"])}
+    return row | (_interaction(g) if scoop else {})
+
+
+def table1(trials: pd.DataFrame) -> pd.DataFrame:
+    """Paper A's Table I computed on a run, the paper's values alongside: always the paper's 13 rows.
+
+    Args:
+        trials: the runner's trial index (one row per trial).
+
+    Returns:
+        :data:`TABLE1_COLUMNS`: first the paper CSV's columns with the simulated values (mean |z speed| at
+        the collision in m/s, the trials' P-gains (the most common set), mean thumb attack angle at the
+        collision in deg for scoop rows, successes / trials), then ``paper_*`` (the published values), then
+        success % with Wilson 95 % bounds (sim and paper), aborted / error / broken counts, failures after
+        the pinch (lift phase reached), the rows' digits_speed (1/s) and the interaction duration (pinched
+        off the table - collision, s; scoop rows) statistics. A row without trials has 0 trials and NaN values.
+    """
+    return _table(prepare(trials))
+
+
+def _table(d: pd.DataFrame) -> pd.DataFrame:
+    """:func:`table1` of already prepared trials."""
+    ref = scooping_table1()
+    groups = {int(k): g for k, g in d.groupby("table_row")}
+    rows = []
+    for i, ref_row in ref.iterrows():
+        row = _sim_row(ref_row, groups.get(int(i), d.iloc[0:0]))
+        row |= {f"paper_{c}": ref_row[c] for c in _SIM[3:]}
+        s, n = int(ref_row["successes"]), int(ref_row["trials"])
+        row["paper_success_pct"], row["paper_ci_low_pct"], row["paper_ci_high_pct"] = _pct_ci(s, n)
+        rows.append(row)
+    out = pd.DataFrame(rows).reindex(columns=list(TABLE1_COLUMNS))
+    for col in _INT_COLUMNS:
+        out[col] = pd.to_numeric(out[col]).round().astype("Int64")
+    for col in TABLE1_COLUMNS[3:]:
+        if col not in _INT_COLUMNS:
+            out[col] = pd.to_numeric(out[col], errors="coerce").astype(float)
+    return out
+
+
+def not_in_table(d: pd.DataFrame) -> list[str]:
+    """One line per condition of the prepared trials in no Table I row: what it is, its counts and why."""
+    rest = d[d["table_row"] < 0]
+    lines = []
+    keys = ["controller", "object", "method", "gains", "digits_speed", "why"]
+    for key, g in rest.groupby(keys, sort=True, dropna=False):
+        ctrl, obj, method, gains, speed, why = key
+        c = counts(g)
+        spd = f", digits_speed {speed:g}" if np.isfinite(speed) else ""
+        extra = f", {c.errors} aborted/error" if c.errors else ""
+        lines.append(f"{ctrl} / {obj} ({METHOD_NAMES.get(method, method)}), P-gains {_gains_text(gains)}{spd}: "
+                     f"{c.successes}/{c.n} successes{extra} - {why}")
+    return lines
+
+
+# ----------------------------------------------------------------------------------------------- comparisons
+def _comparison_specs(ref: pd.DataFrame) -> list[tuple[str, str, int, int, str, str]]:
+    """(comparison, object, row a, row b, label a, label b): a is the paper's expected winner."""
+
+    def row(obj: str, method: str = "scoop", speed: str | None = None) -> list[int]:
+        sel = (ref["object"] == obj) & (ref["method"] == method)
+        if speed is not None:
+            sel &= ref["thumb_speed"] == speed
+        return [int(i) for i in ref.index[sel]]
+
+    specs = []
+    for obj in ("domino_block", "go_stone", "thin_plastic_card"):
+        specs.append(("scoop vs direct pinch", obj, row(obj)[0], row(obj, "direct_pinch")[0], "scoop",
+                      "direct pinch"))
+    gains = _paper_gains(ref)
+    for obj in ("cracker", "chip"):
+        low, high = sorted(row(obj), key=lambda i: sum(gains[i]))
+        specs.append(("low vs high gains", obj, low, high, "low gains", "high gains"))
+    specs.append(("high vs low thumb speed", "acrylic_block", row("acrylic_block", speed="high")[0],
+                  row("acrylic_block", speed="low")[0], "high speed", "low speed"))
+    return specs
+
+
+def comparisons(table: pd.DataFrame) -> pd.DataFrame:
+    """The paper's paired comparisons, a two-sided Fisher exact test each on the sim's and the paper's counts.
+
+    Args:
+        table: :func:`table1` (its rows in the paper's order).
+
+    Returns:
+        :data:`COMPARISON_COLUMNS`, one row per comparison: scoop vs direct pinch (domino block, Go stone,
+        thin plastic card), low vs high gains (cracker, chip), high vs low thumb speed (acrylic block).
+        ``sim_p`` is NaN when a side has no valid trial.
+    """
+    rows = []
+    for name, obj, a, b, la, lb in _comparison_specs(scooping_table1()):
+        ta, tb = table.iloc[a], table.iloc[b]
+        sim = [int(ta["successes"]), int(ta["trials"]), int(tb["successes"]), int(tb["trials"])]
+        pap = [int(ta["paper_successes"]), int(ta["paper_trials"]), int(tb["paper_successes"]),
+               int(tb["paper_trials"])]
+        rows.append([name, obj, la, lb, a + 1, b + 1, *sim, fisher_p(*sim), *pap, fisher_p(*pap)])
+    return pd.DataFrame(rows, columns=list(COMPARISON_COLUMNS))
+
+
+# -------------------------------------------------------------------------------------------------- findings
+def _not_testable(claim: str, why: str, numbers: str = "") -> Finding:
+    stat = f"not testable: {why}" + (f"; {numbers}" if numbers else "")
+    return Finding(claim, stat, None, why)
+
+
+def _p_text(p: float) -> str:
+    t = format_p(p)
+    return f"p{'' if t.startswith('<') or t == 'NA' else '='}{t}" if t != "NA" else "p NA"
+
+
+def _pair_text(c: pd.Series) -> str:
+    return (f"sim {c['group_a']} {c['sim_a_successes']}/{c['sim_a_trials']} vs {c['group_b']} "
+            f"{c['sim_b_successes']}/{c['sim_b_trials']}, {_p_text(c['sim_p'])}; paper "
+            f"{c['paper_a_successes']}/{c['paper_a_trials']} vs {c['paper_b_successes']}/{c['paper_b_trials']}, "
+            f"{_p_text(c['paper_p'])}")
+
+
+def _wins(s_a: int, n_a: int, s_b: int, n_b: int, p: float) -> bool:
+    return bool(n_a and n_b and s_a / n_a > s_b / n_b and np.isfinite(p) and p < ALPHA)
+
+
+def _pair_finding(claim: str, c: pd.Series, extra: str = "") -> Finding:
+    """Reproduced when the sim shows what the paper's counts show: a wins with p < 0.05 (or, where the paper
+    shows no significant difference, neither does the sim and both sides pick the object in most trials)."""
+    na, nb = int(c["sim_a_trials"]), int(c["sim_b_trials"])
+    numbers = _pair_text(c) + extra
+    if not na or not nb:
+        return _not_testable(claim, "a row has no valid trial in the run", numbers)
+    if _min_fisher_p(na, nb) >= ALPHA:
+        return _not_testable(claim, f"too few trials ({na} vs {nb}): Fisher's test cannot reach p < 0.05",
+                             numbers)
+    sa, sb = int(c["sim_a_successes"]), int(c["sim_b_successes"])
+    paper_win = _wins(c["paper_a_successes"], c["paper_a_trials"], c["paper_b_successes"], c["paper_b_trials"],
+                      c["paper_p"])
+    if paper_win:
+        ok = _wins(sa, na, sb, nb, c["sim_p"])
+        crit = f"criterion: {c['group_a']} rate higher with p < {ALPHA}, as in the paper"
+    else:
+        ok = not c["sim_p"] < ALPHA and min(sa / na, sb / nb) >= MOST
+        crit = (f"the paper shows no significant difference here; criterion: none in the sim (p >= {ALPHA}) and "
+                f"both rates >= {100 * MOST:.0f} % (no difference is not proof of equivalence: mind n)")
+    return Finding(claim, numbers, bool(ok), crit)
+
+
+def _f_book(table: pd.DataFrame, row: int) -> Finding:
+    claim = "A book leaning on a wall is picked by scooping (paper 13/15; its failures: drops after the pinch)"
+    r = table.iloc[row]
+    s, n, ps, pn = int(r["successes"]), int(r["trials"]), int(r["paper_successes"]), int(r["paper_trials"])
+    if not n:
+        return _not_testable(claim, "no valid book trial in the run")
+    p = fisher_p(s, n, ps, pn)
+    fails = n - s
+    after = int(r["failures_after_pinch"])
+    numbers = (f"sim {s}/{n} ({100 * s / n:.0f} %, 95 % CI {r['ci_low_pct']:.0f}-{r['ci_high_pct']:.0f}) vs paper "
+               f"{ps}/{pn}, {_p_text(p)}; sim failures: {after} of {fails} after the pinch (lift reached)")
+    if wilson_interval(n, n)[0] < MOST:
+        return _not_testable(claim, f"too few trials ({n}): even {n}/{n} would not show a majority with 95 % "
+                             "confidence", numbers)
+    ok = r["ci_low_pct"] >= 100 * MOST and not (s / n < ps / pn and p < ALPHA)
+    crit = (f"criterion: picked in most trials with 95 % confidence (Wilson lower bound >= {100 * MOST:.0f} %; "
+            "the paper's 13/15: 62 %) and not significantly below the paper's rate (two-sided Fisher); the "
+            "failure mode is reported, not judged")
+    return Finding(claim, numbers, bool(ok), crit)
+
+
+def _f_interaction(d: pd.DataFrame) -> Finding:
+    claim = f"The dynamic interaction (collision to pinch grasp) lasts under {INTERACTION_LIMIT_S:g} s"
+    ok_scoops = d[(d["table_row"] >= 0) & (d["method"] != "direct_pinch") & d["success"]]
+    t = ok_scoops["interaction_s"].dropna()
+    if not len(t):
+        return _not_testable(claim, "no successful scoop with both a collision and a lift in the run")
+    under = int((t < INTERACTION_LIMIT_S).sum())
+    stat = (f"{under} of {len(t)} successful scoops ({100 * under / len(t):.0f} %) under {INTERACTION_LIMIT_S:g} s; "
+            f"median {t.median():.3f} s, max {t.max():.3f} s (paper Fig. 4: 1.12 -> 1.38 s, 0.26 s)")
+    crit = (f"duration = first tick the object is pinched between the digits off the table - collision detection; "
+            f"criterion: at "
+            f"least {100 * INTERACTION_SHARE:.0f} % of the successful scoops of Table I rows under the limit")
+    return Finding(claim, stat, under >= INTERACTION_SHARE * len(t), crit)
+
+
+def _breaks(table: pd.DataFrame, c: pd.Series) -> str:
+    a, b = table.iloc[c["paper_row_a"] - 1], table.iloc[c["paper_row_b"] - 1]
+    return f"; objects broken: {a['broken']} of {a['trials']} at low gains, {b['broken']} of {b['trials']} at high"
+
+
+def findings(trials: pd.DataFrame, table: pd.DataFrame | None = None) -> list[Finding]:
+    """Check paper A's claims (Sec. IV-B) on a run.
+
+    Args:
+        trials: the runner's trial index.
+        table: :func:`table1` of the same trials (computed when not given).
+
+    Returns:
+        In order: scoop vs direct pinch for the domino block, Go stone and thin plastic card; low vs high
+        gains for the cracker and the chip (breaks counted); high vs low thumb speed (acrylic block); the book
+        on a wall; the interaction duration. ``reproduced`` is None ("not testable") for too few trials.
+    """
+    d = prepare(trials)
+    return _findings(d, _table(d) if table is None else table)
+
+
+def _findings(d: pd.DataFrame, table: pd.DataFrame) -> list[Finding]:
+    comp = comparisons(table)
+    by = {(r["comparison"], r["object"]): r for _, r in comp.iterrows()}
+    found = []
+    found.append(_pair_finding("Domino block (the thickest): scoop and direct pinch both pick it, no significant "
+                               "difference", by[("scoop vs direct pinch", "domino_block")]))
+    for obj in ("go_stone", "thin_plastic_card"):
+        found.append(_pair_finding(f"Scooping beats direct pinch on a thin object: {OBJECT_NAMES[obj]}",
+                                   by[("scoop vs direct pinch", obj)]))
+    for obj in ("cracker", "chip"):
+        c = by[("low vs high gains", obj)]
+        found.append(_pair_finding(f"A fragile {obj} is scooped without damage by lowering the gains", c,
+                                   _breaks(table, c)))
+    found.append(_pair_finding("A high thumb speed beats a low one: acrylic block",
+                               by[("high vs low thumb speed", "acrylic_block")]))
+    found.append(_f_book(table, int(np.flatnonzero(table["method"] == "scoop_wall")[0])))
+    found.append(_f_interaction(d))
+    return found
+
+
+# --------------------------------------------------------------------------------------------------- display
+def _f(x: object, fmt: str) -> str:
+    return "-" if x is None or pd.isna(x) else format(float(x), fmt)
+
+
+def _rate_cell(s: object, n: object, lo: float, hi: float) -> str:
+    if pd.isna(n) or not int(n):
+        return "-"
+    return f"{int(s)}/{int(n)} {100 * int(s) / int(n):.0f}% [{lo:.0f}, {hi:.0f}]"
+
+
+def _gains_cell(r: pd.Series) -> str:
+    sim = tuple(r[c] for c in PAPER_GAINS)
+    pap = tuple(r[f"paper_{c}"] for c in PAPER_GAINS)
+    if any(pd.isna(v) for v in sim):
+        return _gains_text(pap) + " (paper)"
+    return _gains_text(sim) if _same_gains(sim, pap) else f"{_gains_text(sim)} [paper {_gains_text(pap)}]"
+
+
+def _problems_cell(r: pd.Series) -> str:
+    parts = [f"{int(r[k])} {k}" for k in ("aborted", "errors", "broken") if not pd.isna(r[k]) and int(r[k])]
+    return ", ".join(parts)
+
+
+def display_table(table: pd.DataFrame) -> pd.DataFrame:
+    """Table I as strings in the paper's layout: object, method, thumb speed, slamming speed sim / paper
+    (m/s), P-gains (finger, thumb) initial -> final, attack angle sim / paper (deg), successes sim and paper
+    with Wilson 95 % intervals (%), and the aborted / error / broken trials where the run has any."""
+    t = table
+    disp = pd.DataFrame({
+        "object": [OBJECT_NAMES.get(o, o) for o in t["object"]],
+        "method": [METHOD_NAMES.get(m, m) for m in t["method"]],
+        "thumb": [s or "" for s in t["thumb_speed"]],
+        "slam m/s sim/pap": [f"{_f(a, '.2f')}/{b:.2f}" for a, b in zip(t["slamming_speed_m_s"],
+                                                                        t["paper_slamming_speed_m_s"], strict=True)],
+        "P-gains (f, t) initial -> final": [_gains_cell(r) for _, r in t.iterrows()],
+        "psi deg sim/pap": ["N/A" if pd.isna(b) else f"{_f(a, '.1f')}/{b:.0f}"
+                            for a, b in zip(t["attack_angle_deg"], t["paper_attack_angle_deg"], strict=True)],
+        "success sim [95% CI]": [_rate_cell(r["successes"], r["trials"], r["ci_low_pct"], r["ci_high_pct"])
+                                 for _, r in t.iterrows()],
+        "success paper [95% CI]": [_rate_cell(r["paper_successes"], r["paper_trials"], r["paper_ci_low_pct"],
+                                              r["paper_ci_high_pct"]) for _, r in t.iterrows()],
+    })
+    problems = [_problems_cell(r) for _, r in t.iterrows()]
+    if any(problems):
+        disp["not success"] = problems
+    return disp
+
+
+def display_comparisons(comp: pd.DataFrame) -> pd.DataFrame:
+    """The comparisons as strings: groups, sim and paper counts, two-sided Fisher p (``*`` < 0.05, ``**`` < 0.01)."""
+    return pd.DataFrame({
+        "object": [OBJECT_NAMES.get(o, o) for o in comp["object"]],
+        "a vs b": [f"{a} vs {b}" for a, b in zip(comp["group_a"], comp["group_b"], strict=True)],
+        "sim a": [f"{s}/{n}" for s, n in zip(comp["sim_a_successes"], comp["sim_a_trials"], strict=True)],
+        "sim b": [f"{s}/{n}" for s, n in zip(comp["sim_b_successes"], comp["sim_b_trials"], strict=True)],
+        "p sim": [format_p(p) for p in comp["sim_p"]],
+        "paper a": [f"{s}/{n}" for s, n in zip(comp["paper_a_successes"], comp["paper_a_trials"], strict=True)],
+        "paper b": [f"{s}/{n}" for s, n in zip(comp["paper_b_successes"], comp["paper_b_trials"], strict=True)],
+        "p paper": [format_p(p) for p in comp["paper_p"]],
+    })
+
+
+def display_interaction(table: pd.DataFrame) -> pd.DataFrame:
+    """Interaction duration (lift start - collision, s) per scoop row: trials that reached the lift, their
+    median and max, and the successful ones under 0.3 s."""
+    labels = row_labels()
+    keep = [i for i in range(len(table)) if table.iloc[i]["method"] != "direct_pinch"]
+    t = table.iloc[keep]
+    return pd.DataFrame({
+        "row": [labels[i] for i in keep],
+        "n lifted": [str(int(n)) for n in t["interaction_n"]],
+        "median s": [_f(v, ".3f") for v in t["interaction_median_s"]],
+        "max s": [_f(v, ".3f") for v in t["interaction_max_s"]],
+        f"successes < {INTERACTION_LIMIT_S:g} s": [
+            f"{int(u)}/{int(n)}" if int(n) else "-"
+            for u, n in zip(t["interaction_success_under_n"], t["interaction_success_n"], strict=True)],
+    })
+
+
+LATEX_HEADERS = {
+    "slam m/s sim/pap": r"slam (m/s) sim/pap",
+    "P-gains (f, t) initial -> final": r"P-gains (f, t) initial $\to$ final",
+    "psi deg sim/pap": r"$\psi$ ($^\circ$) sim/pap",
+    "success sim [95% CI]": r"success sim [95\% CI]",
+    "success paper [95% CI]": r"success paper [95\% CI]",
+    "p sim": r"$p$ sim",
+    "p paper": r"$p$ paper",
+}
+
+
+# ---------------------------------------------------------------------------------------------------- report
+def _title(d: pd.DataFrame, run_name: str | None) -> str:
+    protos = sorted({str(p) for p in d["protocol_name"].dropna()}) if "protocol_name" in d.columns else []
+    label = " / ".join(x for x in [run_name or d.attrs.get("run_name") or "", ", ".join(protos)] if x)
+    c = counts(d)
+    return (f"Paper A (high-speed scooping with a direct-drive hand) - {label or 'unnamed run'}: {len(d)} trials "
+            f"({c.successes} success, {c.n - c.successes} failure, {int(d['is_aborted'].sum())} aborted, "
+            f"{c.errors - int(d['is_aborted'].sum())} error; {int(d['broken'].sum())} with the object broken)")
+
+
+def _notes(d: pd.DataFrame, table: pd.DataFrame) -> str:
+    lines = ["Success = held between the digits, off the table and unbroken 0.2 s after the lift; trials = "
+             "successes + failures (aborted / error trials apart). Slamming speed: sim mean |TCP z speed| at the "
+             "collision detection; psi: sim mean thumb attack angle there; Wilson 95 % intervals in %."]
+    empty = [lab for lab, n in zip(row_labels(), table["trials"], strict=True) if not int(n)]
+    if empty:
+        lines.append(f"Rows without valid trials in this run: {'; '.join(empty)}.")
+    rest = not_in_table(d)
+    lines.append("Trials not in Table I: " + ("none." if not rest else f"{int((d['table_row'] < 0).sum())}"))
+    lines += [f"  {x}" for x in rest]
+    return "\n".join(lines)
+
+
+def _sections(table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    return [
+        ("Table I", display_table(table)),
+        ("Paired comparisons (two-sided Fisher exact test; a = the paper's better group)",
+         display_comparisons(comparisons(table))),
+        (f"Interaction duration: collision -> pinch grasp (object between the digits, off the table); paper < "
+         f"{INTERACTION_LIMIT_S:g} s",
+         display_interaction(table)),
+    ]
+
+
+def _align(disp: pd.DataFrame) -> str:
+    return "".join("l" if c in ("object", "method", "thumb", "row", "a vs b") else "r" for c in disp.columns)
+
+
+def _markdown(title: str, notes: str, sections, found) -> str:
+    parts = [f"# {title}"]
+    for i, (head, disp) in enumerate(sections):
+        parts += [f"## {head}", render.render_markdown(disp, align=_align(disp))]
+        if i == 0:
+            parts.append(notes.replace("\n  ", "\n- "))
+    return "\n\n".join(parts + ["## Findings", render.render_findings(found, "md")])
+
+
+def _latex(title: str, notes: str, sections, found) -> str:
+    out = [f"% {title}"]
+    for i, (head, disp) in enumerate(sections):
+        heads = [LATEX_HEADERS.get(c, render.latex_escape(c)) for c in disp.columns]
+        caption = f"{title}. {notes}" if i == 0 else head
+        tab = render.render_latex(disp, align=_align(disp), headers=heads, caption=caption,
+                                  label=f"tab:scooping{i + 1}")
+        out.append(tab.replace("-$>$", r"$\to$"))  # the escaped "->" of the gains and the caption
+    return "\n\n".join(out + [render.render_findings(found, "latex")])
+
+
+def _text(title: str, notes: str, sections, found) -> str:
+    parts = [title]
+    for i, (head, disp) in enumerate(sections):
+        parts += ["", head, render.render_text(disp, align=_align(disp))]
+        if i == 0:
+            parts.append(notes)
+    return "\n".join(parts + ["", "Findings", render.render_findings(found, "table")])
+
+
+def _write(out_dir: Path, trials: pd.DataFrame, table: pd.DataFrame, md: str, tex: str, title: str, found) -> None:
+    from .scooping_figures import figures
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table1.csv").write_text(render.render_csv(table), encoding="utf-8")
+    (out / "comparisons.csv").write_text(render.render_csv(comparisons(table)), encoding="utf-8")
+    (out / "table1.md").write_text(md + "\n", encoding="utf-8")
+    (out / "table1.tex").write_text(tex + "\n", encoding="utf-8")
+    (out / "findings.md").write_text(
+        f"# Findings: {title}\n\n" + render.render_findings(found, "md", details=True) + "\n", encoding="utf-8")
+    figures(trials, table, out)
+
+
+def scooping_report(trials: pd.DataFrame, out_dir: Path | None, fmt: str = "table", *,
+                    run_name: str | None = None) -> str:
+    """Paper A's report: title, Table I (sim vs paper), comparisons, interaction durations and findings.
+
+    Args:
+        trials: the runner's trial index.
+        out_dir: when given, also writes ``table1.csv``, ``comparisons.csv``, ``table1.md``, ``table1.tex``,
+            ``findings.md`` and the PNG figures there (created if needed).
+        fmt: ``table`` (aligned text), ``md``, ``csv`` (Table I only, machine-readable) or ``latex``.
+        run_name: name shown in the title.
+
+    Returns:
+        The text to print.
+
+    Raises:
+        ValueError: on an unknown format.
+    """
+    if fmt not in render.FORMATS:
+        raise ValueError(f"unknown format {fmt!r}; expected one of {render.FORMATS}")
+    d = prepare(trials)
+    table = _table(d)
+    found = _findings(d, table)
+    title, notes = _title(d, run_name), _notes(d, table)
+    sections = _sections(table)
+    md, tex = _markdown(title, notes, sections, found), _latex(title, notes, sections, found)
+    if out_dir is not None:
+        _write(out_dir, trials, table, md, tex, title, found)
+    if fmt == "csv":
+        return render.render_csv(table)
+    return {"md": md, "latex": tex}.get(fmt) or _text(title, notes, sections, found)
