@@ -136,7 +136,7 @@ def test_aborted_errors_broken_are_counted_apart():
     t = Trials().add(6, success=1, failure=3, broken=2, aborted=1, error=1)
     r = table1(t.frame()).iloc[6]
     assert (r.successes, r.trials, r.aborted, r.errors, r.broken) == (1, 4, 1, 1, 2)
-    assert r.failures_after_pinch == 1  # the unbroken failure reached the lift
+    assert r.failures_after_pinch == 1  # the unbroken failure was pinched off the table, then lost
     text = scooping_report(t.frame(), None, "table")
     assert "1 aborted, 1 errors, 2 broken" in text and "1 aborted, 1 error; 2 with the object broken" in text
 
@@ -195,7 +195,7 @@ def test_domino_and_book_fail_when_the_sim_differs():
     found = findings(full_run(rows))
     assert _by_claim(found, "Domino").reproduced is False
     book = _by_claim(found, "book")
-    assert book.reproduced is False and "13 of 13 after the pinch" in book.statistic
+    assert book.reproduced is False and "13 of 13 dropped after a pinch" in book.statistic
 
 
 def test_too_few_trials_or_missing_rows_are_not_testable():

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -369,3 +370,31 @@ def test_direct_pinch_slow_dist_deceleration():
     obs, c = trace[600]
     assert c["phase"] == PinchPhase.CLOSE
     assert c["arm.acc"] == pytest.approx(obs["tcp.vz"] ** 2 / (2 * 0.01), rel=1e-12)
+
+
+# -- on logged observations: the committed paper A golden logs (tests/golden/golden_scoop.toml) -------------
+GOLDEN_A = sorted((Path(__file__).parent / "golden").glob("*object=*.mcap"))
+
+
+@pytest.mark.parametrize("path", GOLDEN_A, ids=lambda p: p.stem.split("__")[0])
+def test_phase_sequence_on_logged_observations(path):
+    """Each controller, fed a logged trial's observations tick by tick, goes through its phases in order and
+    detects the collision on the tick the log says, with the logged a2 growth beyond the threshold."""
+    from scooplab import controllers
+    from scooplab.log.mcap_io import read_trial
+
+    log = read_trial(path)
+    obs = log.channels["obs"]
+    ctrl = controllers.make(log.meta["controller"], log.meta["params"])
+    phases, collision_tick = [], None
+    for tick, row in enumerate(obs.values.tolist()):
+        ctrl.step(dict(zip(obs.fields, row, strict=True)))
+        if not phases or phases[-1] != int(ctrl.phase):
+            phases.append(int(ctrl.phase))
+        if collision_tick is None and ctrl.collision is not None:
+            collision_tick = tick
+    assert phases == [0, 1, 2, 3, 4]  # settle, slam, close / scoop, lift, hold: nothing skipped or repeated
+    logged = next(e for e in log.events if e.kind == "collision_detected")
+    assert collision_tick is not None and obs.time_s[collision_tick] == pytest.approx(logged.time_s)
+    assert ctrl.collision["a2_deg"] - ctrl.collision["a2_init_deg"] > ctrl.params["collision_threshold_deg"]
+    assert log.meta["outcome"] in ("success", "failure")

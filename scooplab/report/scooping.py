@@ -149,7 +149,8 @@ def prepare(trials: pd.DataFrame) -> pd.DataFrame:
     Keeps the ``paper == "A"`` rows when a ``paper`` column exists; a column of ``_USED`` the index lacks is
     NaN. Adds ``method``, ``gains`` (finger/thumb initial, finger/thumb final P-gains), ``success``,
     ``valid`` (success or failure), ``is_error`` (any other outcome), ``is_aborted``, ``broken`` (an
-    ``object_broken`` event), ``lifted`` (the lift phase was reached: grasp gains set), ``slam_m_s`` (|TCP z
+    ``object_broken`` event), ``lifted`` (the lift phase was reached: grasp gains set), ``pinched`` (an
+    ``object_pinched`` event: held between the digits off the table at some tick), ``slam_m_s`` (|TCP z
     speed| at the collision, m/s), ``psi_deg`` (thumb attack angle at the collision, deg), ``interaction_s``
     (first tick pinched off the table - collision detection, s; the plant's ``object_pinched`` event),
     ``table_row`` (0-based paper row, -1 for none) and ``why`` (why a
@@ -172,6 +173,7 @@ def prepare(trials: pd.DataFrame) -> pd.DataFrame:
     num = {c: pd.to_numeric(d[c], errors="coerce").astype(float) for c in _USED[5:11]}
     d["broken"] = num["object_broken.t"].notna()
     d["lifted"] = num["phase.lift.t"].notna()
+    d["pinched"] = num["object_pinched.t"].notna()
     d["slam_m_s"] = num["collision_detected.tcp_vz"].abs()
     d["psi_deg"] = num["collision_detected.psi_deg"]
     d["interaction_s"] = num["object_pinched.t"] - num["collision_detected.t"]
@@ -282,7 +284,7 @@ def _sim_row(ref_row: pd.Series, g: pd.DataFrame) -> dict[str, object]:
     row["success_pct"], row["ci_low_pct"], row["ci_high_pct"] = _pct_ci(c.successes, c.n)
     row |= {"aborted": int(g["is_aborted"].sum()), "errors": int((g["is_error"] & ~g["is_aborted"]).sum()),
             "broken": int(g["broken"].sum()),
-            "failures_after_pinch": int((g["valid"] & ~g["success"] & g["lifted"]).sum()),
+            "failures_after_pinch": int((g["valid"] & ~g["success"] & g["pinched"] & ~g["broken"]).sum()),
             "digits_speed": _mode(g["digits_speed"])}
     return row | (_interaction(g) if scoop else {})
 
@@ -298,8 +300,9 @@ def table1(trials: pd.DataFrame) -> pd.DataFrame:
         the collision in m/s, the trials' P-gains (the most common set), mean thumb attack angle at the
         collision in deg for scoop rows, successes / trials), then ``paper_*`` (the published values), then
         success % with Wilson 95 % bounds (sim and paper), aborted / error / broken counts, failures after
-        the pinch (lift phase reached), the rows' digits_speed (1/s) and the interaction duration (pinched
-        off the table - collision, s; scoop rows) statistics. A row without trials has 0 trials and NaN values.
+        the pinch (an object_pinched event, unbroken), the rows' digits_speed (1/s) and the interaction
+        duration (pinched off the table - collision, s; scoop rows) statistics. A row without trials has 0
+        trials and NaN values.
     """
     return _table(prepare(trials))
 
@@ -438,7 +441,8 @@ def _f_book(table: pd.DataFrame, row: int) -> Finding:
     fails = n - s
     after = int(r["failures_after_pinch"])
     numbers = (f"sim {s}/{n} ({100 * s / n:.0f} %, 95 % CI {r['ci_low_pct']:.0f}-{r['ci_high_pct']:.0f}) vs paper "
-               f"{ps}/{pn}, {_p_text(p)}; sim failures: {after} of {fails} after the pinch (lift reached)")
+               f"{ps}/{pn}, {_p_text(p)}; sim failures: {after} of {fails} dropped after a pinch off the table, "
+               f"{fails - after} never pinched")
     if wilson_interval(n, n)[0] < MOST:
         return _not_testable(claim, f"too few trials ({n}): even {n}/{n} would not show a majority with 95 % "
                              "confidence", numbers)

@@ -30,8 +30,6 @@ class ObjectSpec:
     break_force_n: float  # windowed mean normal force (digits on the object) that breaks it; inf = durable
     note: str
     edge_radius: float = 0.0  # rounding of the edges across the scooping direction, m (0: sharp box)
-    contact_stiffness: float = 0.0  # N/m of a soft object's contacts (PyBullet contactStiffness); 0 = rigid
-    contact_damping: float = 0.0  # N s/m with it (contactDamping)
 
 
 OBJECTS: dict[str, ObjectSpec] = {
@@ -168,6 +166,4 @@ def build_object(p, spec: ObjectSpec, centre, yaw: float = 0.0, pitch: float = 0
     body = p.createMultiBody(spec.mass_kg, shape, -1, list(centre), p.getQuaternionFromEuler([0.0, pitch, yaw]))
     p.changeDynamics(body, -1, lateralFriction=spec.friction, restitution=0.0, linearDamping=0.0,
                      angularDamping=0.0)
-    if spec.contact_stiffness > 0:
-        p.changeDynamics(body, -1, contactStiffness=spec.contact_stiffness, contactDamping=spec.contact_damping)
     return body
