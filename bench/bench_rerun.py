@@ -28,7 +28,8 @@ from scooplab.log.rerun_io import (
     _blueprint,
     _drop_orphaned_streams,
     _meta_markdown,
-    _primitive,
+    _plot_plan,
+    _primitives,
     _save_with_blueprint,
     downsample_indices,
     write_rrd,
@@ -105,7 +106,8 @@ def fixed_cost(path: Path, *, blueprint: bool = False) -> None:
     """
     rec = rr.RecordingStream(application_id="scooplab", recording_id="empty")
     if blueprint:
-        _save_with_blueprint(rec, path, _blueprint(True, ["obs", "cmd", "truth"]))
+        channels = {k: c for k, c in synthetic_trial().channels.items() if k != POSE_CHANNEL}
+        _save_with_blueprint(rec, path, _blueprint(True, _plot_plan(channels)))
     else:
         rec.save(path)
     rec.flush()
@@ -123,7 +125,7 @@ def write_rrd_per_step(path: Path, log: TrialLog, max_rate_hz: float) -> int:
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     col = {f: j for j, f in enumerate(poses.fields)}
     for body in log.geometry:
-        rec.log(f"world/{body.name}", _primitive(body), static=True)
+        rec.log(f"world/{body.name}", _primitives(body.shape, [body]), static=True)
     idx = downsample_indices(poses.time_s, max_rate_hz)
     for i in idx:
         rec.set_time("sim_time", duration=float(poses.time_s[i]))

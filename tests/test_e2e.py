@@ -234,7 +234,7 @@ def test_rerun_recordings_pass_the_viewers_own_verifier(tiny_run):
 
 
 def test_paper_a_scene_runs_logs_and_replays(tmp_path):
-    """The DDH scooping scene (work in progress, issue 3) goes through the same spine: run, MCAP, resim."""
+    """The DDH scooping scene goes through the same spine: run, MCAP, resim; 1 and 2 workers bit-identical."""
     from scooplab.cli import embedded_protocol
     from scooplab.protocol import load
 
@@ -245,6 +245,13 @@ def test_paper_a_scene_runs_logs_and_replays(tmp_path):
     assert set(df["controller"]) == {"scooping", "direct_pinch"} and set(df["paper"]) == {"A"}
     for path in df["path"]:
         assert all(v.ok for v in replay(path, resim=True))
+    pool.run(protocol, tmp_path / "j2", workers=2, rerun="none")
+    for spec in protocol.trials():
+        a = read_trial(trial_path(tmp_path / "run", spec.trial_id))
+        b = read_trial(trial_path(tmp_path / "j2", spec.trial_id))
+        assert (a.meta["outcome"], a.meta["reason"]) == (b.meta["outcome"], b.meta["reason"])
+        for name in a.channels:
+            assert np.array_equal(a.channels[name].values.view(np.uint64), b.channels[name].values.view(np.uint64))
 
 
 def test_index_cache_is_used_but_never_trusted_blindly(tiny_run, tmp_path, monkeypatch):

@@ -10,17 +10,31 @@ Layout of the recording (entity paths):
 * ``world/boxes``, ``world/spheres``, ``world/cylinders`` - every `Body` of ``log.geometry`` as one instance
   of its shape's entity (labelled with the body's name), posed over time by per-instance centres and
   quaternions from the pose channel (``"truth_poses"``). No pose channel: no 3D scene.
-* ``plots/<channel>/<group>`` - one multi-series `Scalars` entity per field group of every other channel
-  (fields sharing the name before '[' or '.': ``q[0..5]`` -> ``plots/obs/q``, ``ball.vx`` -> ``plots/truth/ball``),
-  its series named after the fields.
+* ``plots/<channel>/<group>`` - one multi-series `Scalars` entity per field group of every other channel,
+  its series named after the fields. Groups follow the structure of the field names only (`_field_groups`):
+
+  - indexed fields: ``q[0..5]`` -> ``q``;
+  - vector components (``x``, ``y``, ``z``, ``w`` after at most one letter or after ``_``) by record and
+    stem: ``ball.x/y/z`` -> ``ball``, ``ball.vx/vy/vz`` -> ``ball.v``, ``obj.qx..qw`` -> ``obj.q``;
+  - other record fields by record (``gripper.width`` -> ``gripper``), except when several records carry the
+    same set of them (one record per axis, finger, ...): then by quantity across the records,
+    ``L0.pos .. R1.pos`` -> ``pos``, ``L0.pos_gain .. R1.pos_gain`` -> ``pos_gain``;
+  - plain fields sharing a first word: ``obj_table``, ``obj_force`` -> ``obj_``; other plain fields alone.
+
+  A field equal to the channel's own time (e.g. a plant's ``t``) is not plotted: it is the ``sim_time``
+  timeline.
 * ``events`` - one `TextLog` row per `Event` (``kind`` plus compact JSON of ``detail``).
 * ``meta`` - static markdown `TextDocument`: trial id, outcome, reason, params, then the rest of meta.
 
 Timelines: ``sim_time`` (a duration, seconds since trial start) and ``tick`` (sequence of control ticks).
 
-A default blueprint is embedded: the 3D view of ``world`` beside one time-series view per plotted
-channel, the events log and the meta document. It is built from whatever channels the log has; nothing
-here knows about papers or particular field names.
+A default blueprint is embedded: the 3D view of ``world`` beside one tab per plotted channel, each a grid
+of time-series views, one per field group (a view has one y axis, so positions, gains and forces each get
+their own); the events log and the meta document. A group of set points (fields named like fields of
+another group with a set-point affix, `_SETPOINT_PREFIXES` / `_SETPOINT_SUFFIXES`: ``L0.input_pos`` sets
+``L0.pos``, ``lift_z_target`` sets ``lift_z``) is drawn in the view of the group it sets, in whatever
+channel that is, not on its own. The blueprint is built from whatever channels the log has; nothing here
+knows about papers or particular field names.
 
 All time-varying data goes through ``RecordingStream.send_columns`` (one call per entity): per-tick
 ``log`` calls cost about thirty times more (see ``bench/bench_rerun.py``).
@@ -32,8 +46,11 @@ import contextlib
 import json
 import logging
 import os
+import re
 import uuid
+from collections import Counter
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -61,6 +78,13 @@ _MAX_DETAIL_CHARS = 240
 # follows as JSON. Generic runner keys only (see `TrialLog.meta`).
 _META_HEADLINE = ("outcome", "reason", "protocol_name", "controller", "scene", "seed", "rep")
 _META_TABLES = ("condition", "params")
+# A record field that is a vector component: "x", "vx", "qw", "vel_x" (stem "", "v", "q", "vel_"); one letter
+# at most before the axis letter unless an underscore separates them, so "max" or "idx" are not components.
+_COMPONENT = re.compile(r"(?P<stem>[A-Za-z]?|.+_)[xyzw]")
+# Set-point affixes around the last part of a field name: "L0.input_pos" is the set point of "L0.pos",
+# "lift_z_target" of "lift_z" (see `_setpoint_of`).
+_SETPOINT_PREFIXES = ("input_", "target_", "desired_", "ref_", "setpoint_", "goal_")
+_SETPOINT_SUFFIXES = ("_target", "_desired", "_ref", "_setpoint", "_goal", "_cmd")
 
 
 def write_rrd(path: Path | str, log: TrialLog, *, max_rate_hz: float = 100.0) -> int:
@@ -94,6 +118,7 @@ def write_rrd(path: Path | str, log: TrialLog, *, max_rate_hz: float = 100.0) ->
     plot_channels = {
         name: ch for name, ch in log.channels.items() if name != POSE_CHANNEL and len(ch) > 0 and ch.fields
     }
+    plots = _plot_plan(plot_channels)
 
     # Unique per process and call (several workers may write into one directory at once); the
     # ".rrd.tmp" ending is the one .gitignore ignores, and rerun does not care about the suffix.
@@ -105,13 +130,13 @@ def write_rrd(path: Path | str, log: TrialLog, *, max_rate_hz: float = 100.0) ->
         # log_time is wall-clock time of the logging call: meaningless for an offline conversion.
         rec.set_log_time_enabled(False)
         # The default blueprint goes into the same file; the sink must be set before any data is logged.
-        _save_with_blueprint(rec, tmp, _blueprint(with_scene, list(plot_channels)))
+        _save_with_blueprint(rec, tmp, _blueprint(with_scene, plots))
         rec.send_recording_name(trial_id)
 
         if pose_channel is not None:
             _send_scene(rec, log.geometry, pose_channel, max_rate_hz)
         for name, ch in plot_channels.items():
-            _send_channel(rec, name, ch, max_rate_hz)
+            _send_channel(rec, ch, [p for p in plots if p.channel == name], max_rate_hz)
         _send_events(rec, log.events)
         rec.log(
             "meta", rr.TextDocument(_meta_markdown(log.meta), media_type=rr.MediaType.MARKDOWN), static=True
@@ -237,16 +262,123 @@ def _field_path(name: str) -> str:
     return "/".join(rr.escape_entity_path_part(p) for p in parts)
 
 
-def _field_group(name: str) -> str:
-    """The plot a field belongs to: its name up to the first '[' or '.' ("pad_force[3]" -> "pad_force")."""
-    for i, c in enumerate(name):
-        if c in "[.":
-            return name[:i] or name
-    return name
+@dataclass
+class _Plot:
+    """One plotted field group: entity ``plots/<channel>/<group>``, its view, and what it draws with."""
+
+    channel: str
+    group: str
+    columns: list[int]
+    fields: list[str]
+    setpoint_of: _Plot | None = None  # the group this one holds the set points of (drawn in its view)
+    setpoints: list[_Plot] = field(default_factory=list)  # the groups holding this one's set points
+
+    @property
+    def entity(self) -> str:
+        return f"plots/{_entity_part(self.channel)}/{_entity_part(self.group)}"
 
 
-def _send_channel(rec: rr.RecordingStream, name: str, ch: Channel, max_rate_hz: float) -> None:
-    """One multi-series `Scalars` entity per field group of `ch`, under plots/<channel>/<group>.
+def _field_groups(fields: Sequence[str]) -> dict[str, list[int]]:
+    """Field indices by plot group, groups in order of their first field; see the module docstring.
+
+    Only the structure of the names counts: ``q[3]`` is index 3 of ``q``; ``ball.vx`` the component x of the
+    stem v of record ``ball``; ``L0.pos`` the quantity ``pos`` of record ``L0``, plotted across records
+    (``pos``) when another record has the same quantities (``L1.pos``, ``L1.vel`` beside ``L0.pos``,
+    ``L0.vel``), else with its record (``gripper.width`` -> ``gripper``); ``obj_force`` a plain field of the
+    family ``obj_`` when another plain field starts with ``obj_``.
+    """
+    kinds: list[tuple[str, str, str]] = []  # (kind, head, tail) per field
+    quantities: dict[str, set[str]] = {}  # record -> its non-component fields
+    words: Counter[str] = Counter()
+    for name in fields:
+        cut = next((i for i, c in enumerate(name) if c in "[."), -1)
+        if cut > 0 and name[cut] == "[":
+            kinds.append(("indexed", name[:cut], ""))
+        elif cut > 0:
+            record, tail = name[:cut], name[cut + 1 :]
+            kinds.append(("record", record, tail))
+            quantities.setdefault(record, set())
+            if not _COMPONENT.fullmatch(tail):
+                quantities[record].add(tail)
+        else:
+            word = name.split("_", 1)[0] if "_" in name.strip("_") else ""
+            kinds.append(("plain", word, name))
+            if word:
+                words[word] += 1
+    shared = Counter(frozenset(q) for q in quantities.values() if q)
+    groups: dict[str, list[int]] = {}
+    for j, (kind, head, tail) in enumerate(kinds):
+        if kind == "indexed":
+            group = head
+        elif kind == "plain":
+            group = f"{head}_" if head and words[head] > 1 else tail
+        elif (m := _COMPONENT.fullmatch(tail)) is not None:
+            stem = m.group("stem").rstrip("_")
+            group = f"{head}.{stem}" if stem else head
+        else:
+            group = tail if shared[frozenset(quantities[head])] > 1 else head
+        groups.setdefault(group, []).append(j)
+    return groups
+
+
+def _setpoint_of(name: str) -> str | None:
+    """The field `name` is the set point of, by its last part's affix ("L0.input_pos" -> "L0.pos"), or None."""
+    m = re.fullmatch(r"(?P<head>(?:.*\.)?)(?P<last>[^.\[]+)(?P<index>\[.*\])?", name)
+    if m is None:
+        return None
+    last = m.group("last")
+    for prefix in _SETPOINT_PREFIXES:
+        if last.startswith(prefix) and len(last) > len(prefix):
+            return f"{m.group('head')}{last[len(prefix):]}{m.group('index') or ''}"
+    for suffix in _SETPOINT_SUFFIXES:
+        if last.endswith(suffix) and len(last) > len(suffix):
+            return f"{m.group('head')}{last[: -len(suffix)]}{m.group('index') or ''}"
+    return None
+
+
+def _is_clock(ch: Channel, j: int) -> bool:
+    """Whether field `j` of `ch` is the channel's own time (the sim_time timeline again)."""
+    values = ch.values[:, j]
+    return bool(np.all(np.isfinite(values)) and np.allclose(values, ch.time_s, rtol=0.0, atol=1e-6))
+
+
+def _plot_plan(channels: dict[str, Channel]) -> list[_Plot]:
+    """Every plotted group of every channel, with set-point groups attached to the groups they set.
+
+    A group is a set-point group when each of its fields is the set point (`_setpoint_of`) of a field of
+    one and the same other group, in any channel (the measured one's channel first).
+    """
+    plots: list[_Plot] = []
+    for name, ch in channels.items():
+        keep = [j for j in range(len(ch.fields)) if not _is_clock(ch, j)]
+        for group, idx in _field_groups([ch.fields[j] for j in keep]).items():
+            cols = [keep[i] for i in idx]
+            plots.append(_Plot(name, group, cols, [ch.fields[j] for j in cols]))
+    owner = {(p.channel, f): p for p in plots for f in p.fields}
+    order = list(channels)
+
+    def measured(p: _Plot) -> _Plot | None:
+        target = None
+        for f in p.fields:
+            base = _setpoint_of(f)
+            # the measured field: in this channel if it is there, else in the first other channel with it
+            found = next((owner[(c, base)] for c in (p.channel, *order) if (c, base) in owner), None)
+            if base is None or found is None or found is p or (target is not None and found is not target):
+                return None
+            target = found
+        return target
+
+    for p in plots:
+        target = measured(p)
+        # one level only: a group that has set points, or sets one that is a set point itself, stays alone
+        if target is not None and not p.setpoints and target.setpoint_of is None:
+            p.setpoint_of = target
+            target.setpoints.append(p)
+    return plots
+
+
+def _send_channel(rec: rr.RecordingStream, ch: Channel, plots: Sequence[_Plot], max_rate_hz: float) -> None:
+    """One multi-series `Scalars` entity per field group of `ch` (`plots`), under plots/<channel>/<group>.
 
     Grouping ("q[0]".."q[5]" -> plots/obs/q with six named series) keeps related signals in one plot and
     the file small: each entity costs Rerun ~1.7 kB plus per-row columns, so one per field tripled the size.
@@ -255,15 +387,10 @@ def _send_channel(rec: rr.RecordingStream, name: str, ch: Channel, max_rate_hz: 
     # Built once per channel and shared by all its groups: conversion to Arrow happens here.
     indexes = _indexes(ch, idx)
     values = ch.values[idx]
-    base = f"plots/{_entity_part(name)}"
-    groups: dict[str, list[int]] = {}
-    for j, field_name in enumerate(ch.fields):
-        groups.setdefault(_field_group(field_name), []).append(j)
-    for group, cols in groups.items():
-        entity = f"{base}/{_entity_part(group)}"
-        rec.log(entity, rr.SeriesLines(names=[ch.fields[j] for j in cols]), static=True)
-        block = np.ascontiguousarray(values[:, cols], dtype=np.float64)
-        rec.send_columns(entity, indexes=indexes, columns=rr.Scalars.columns(scalars=block))
+    for plot in plots:
+        rec.log(plot.entity, rr.SeriesLines(names=plot.fields), static=True)
+        block = np.ascontiguousarray(values[:, plot.columns], dtype=np.float64)
+        rec.send_columns(plot.entity, indexes=indexes, columns=rr.Scalars.columns(scalars=block))
 
 
 _SHAPE_ENTITIES = {"box": "boxes", "sphere": "spheres", "cylinder": "cylinders"}
@@ -372,9 +499,13 @@ def _md_cell(value: Any) -> str:
     return _md_inline(value).replace("|", "\\|").replace("\n", " ")
 
 
-def _blueprint(with_scene: bool, plot_channels: Sequence[str]) -> rrb.Blueprint:
-    """The default layout: 3D scene | one time series per channel | events and meta."""
-    plots = [rrb.TimeSeriesView(origin=f"plots/{_entity_part(name)}", name=name) for name in plot_channels]
+def _blueprint(with_scene: bool, plots: Sequence[_Plot]) -> rrb.Blueprint:
+    """The default layout: 3D scene | a tab per channel, a grid of one time series per group | events, meta."""
+    tabs = []
+    for channel in dict.fromkeys(p.channel for p in plots):
+        views = [_plot_view(p) for p in plots if p.channel == channel and p.setpoint_of is None]
+        if views:
+            tabs.append(rrb.Grid(*views, name=channel))
     side = rrb.Vertical(
         rrb.TextLogView(origin="events", name="events"),
         rrb.TextDocumentView(origin="meta", name="meta"),
@@ -385,8 +516,8 @@ def _blueprint(with_scene: bool, plot_channels: Sequence[str]) -> rrb.Blueprint:
     if with_scene:
         columns.append(rrb.Spatial3DView(origin="world", name="scene"))
         shares.append(2.0)
-    if plots:
-        columns.append(rrb.Vertical(*plots))
+    if tabs:
+        columns.append(rrb.Tabs(*tabs, name="plots"))
         shares.append(2.0)
     columns.append(side)
     shares.append(1.0)
@@ -394,4 +525,16 @@ def _blueprint(with_scene: bool, plot_channels: Sequence[str]) -> rrb.Blueprint:
         rrb.Horizontal(*columns, column_shares=shares),
         rrb.TimePanel(timeline=_TIME),
         collapse_panels=False,
+    )
+
+
+def _plot_view(plot: _Plot) -> rrb.TimeSeriesView:
+    """One group's time series; with its set points (from any channel) in the same view."""
+    if not plot.setpoints:
+        return rrb.TimeSeriesView(origin=plot.entity, name=plot.group)
+    others = [sp.group if sp.channel == plot.channel else f"{sp.channel}/{sp.group}" for sp in plot.setpoints]
+    return rrb.TimeSeriesView(
+        origin="plots",
+        contents=[f"/{plot.entity}", *(f"/{sp.entity}" for sp in plot.setpoints)],
+        name=" + ".join([plot.group, *others]),
     )

@@ -493,8 +493,8 @@ def _findings(d: pd.DataFrame, table: pd.DataFrame) -> list[Finding]:
     comp = comparisons(table)
     by = {(r["comparison"], r["object"]): r for _, r in comp.iterrows()}
     found = []
-    found.append(_pair_finding("Domino block (the thickest): scoop and direct pinch both pick it, no significant "
-                               "difference", by[("scoop vs direct pinch", "domino_block")]))
+    found.append(_pair_finding("Domino block: scoop and direct pinch both pick it, no significant difference",
+                               by[("scoop vs direct pinch", "domino_block")]))
     for obj in ("go_stone", "thin_plastic_card"):
         found.append(_pair_finding(f"Scooping beats direct pinch on a thin object: {OBJECT_NAMES[obj]}",
                                    by[("scoop vs direct pinch", obj)]))

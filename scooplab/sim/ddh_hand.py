@@ -409,7 +409,10 @@ class DDHHand:
         l1, l2, l3 = ddh.L1_MM * MM, ddh.L2_MM * MM, ddh.L3_MM * MM
         w = 0.012
         ident = [0, 0, 0, 1]
-        out = []
+        # the palm: the two motor housings (GB54-2, 54 mm across) and their plate, drawn only (it does not
+        # collide): 40 mm behind the motor axes, 124 mm across, 30 mm along the shafts; its centre of mass is
+        # 30 mm behind the axes
+        out = [("palm", self.palm, [0.01, 0, 0], ident, (0.04, 0.124, 0.03))]
         for s in SIDES:
             f = self.fingers[s]
             c = f.geo["com_digit"]
@@ -429,8 +432,9 @@ class DDHHand:
     def bodies(self):
         from scooplab.log.trial_log import Body
 
-        colour = {"L": (0.3, 0.5, 0.8, 1.0), "R": (0.8, 0.4, 0.3, 1.0)}
-        return [Body(name, "box", size, colour["L" if "L" in name else "R"]) for name, *_, size in self._drawn()]
+        colour = {"L": (0.3, 0.5, 0.8, 1.0), "R": (0.8, 0.4, 0.3, 1.0), "palm": (0.35, 0.35, 0.38, 1.0)}
+        return [Body(name, "box", size, colour["palm" if name == "palm" else "L" if "L" in name else "R"])
+                for name, *_, size in self._drawn()]
 
     def poses(self) -> list[float]:
         p = self._p
