@@ -57,7 +57,8 @@ def test_interface_and_geometry(plant):
     R = tilt_matrix(plant.params["gripper_tilt_deg"])
     for side in ("L", "R"):
         a0, a1 = ddh.SIDE_AXES[side]
-        assert ddh.theta_from_turns(obs[f"{a0}.pos"], a0) == pytest.approx(thetas[a0], abs=1e-9)
+        # the board's estimator (encoder_model "pll", the default) reads the angle to within one 14-bit count
+        assert ddh.theta_from_turns(obs[f"{a0}.pos"], a0) == pytest.approx(thetas[a0], abs=360 / 16384)
         gx, gy = ddh.gripper_from_motor(*ddh.fingertip(thetas[a0], thetas[a1], side), side)
         world = [obs["tcp.x"] + MM * (R[0][0] * gx + R[0][1] * gy), obs["tcp.z"] + MM * (R[2][0] * gx + R[2][1] * gy)]
         assert (tr[f"tip{side}.x"], tr[f"tip{side}.z"]) == pytest.approx(world, abs=1e-6)

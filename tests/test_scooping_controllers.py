@@ -71,6 +71,9 @@ def run(ctrl, n: int, collide_at: int | None = None, delta_deg: float = 0.5, sid
         if collide_at is not None and k >= collide_at:
             for side in sides:
                 seen = open_a2(seen, side, delta_deg)
+        if t < moving_until:  # digits still swinging toward their set points: a2 wanders by +-0.2 deg
+            for side in ("L", "R"):
+                seen = open_a2(seen, side, 0.2 * math.sin(0.3 * k))
         obs = {"t": t, "tcp.x": 0.0, "tcp.y": 0.0, "tcp.z": z, "tcp.vx": 0.0, "tcp.vz": vz}
         for a in AXES:
             obs[f"{a}.pos"] = seen[a]

@@ -159,10 +159,6 @@ class DirectPinch(SlamSequence):
             return 0.5 * (finger_a2_deg(obs, "L") + finger_a2_deg(obs, "R"))
         return finger_a2_deg(obs, which)
 
-    def _watched_sides(self) -> tuple[str, ...]:
-        which = self.params["collision_digits"]
-        return ("L", "R") if which == "mean" else (which,)
-
     def _reverse_acc(self, vz_collide: float) -> float:
         if self.params["decel"] == "slow_dist":
             return super()._reverse_acc(vz_collide)

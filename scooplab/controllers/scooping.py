@@ -34,6 +34,7 @@ Command: ``COMMAND_FIELDS``, all floats, in that order.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
@@ -202,12 +203,13 @@ def safety_params(approach_travel_m: float = 0.25) -> dict[str, Param]:
             0.2, "the slam starts no sooner than this after the first tick (digits moving to their prescoop set "
             "points), s; ours", lo=0.0, hi=10.0),
         "settle_window_s": Param(
-            0.05, "and only once every watched axis |vel| stayed within settle_vel_turns_s this long, s; ours "
-            "(a single slow tick may be an overshoot's turning point)", lo=0.0, hi=5.0),
-        "settle_vel_turns_s": Param(
-            0.005, "axis speed that still counts as settled, turns/s; ours (the baseline a2 must not be read "
-            "while the watched digit moves: 0.005 turns/s for settle_window_s = 0.05 s moves a2 < 0.1 deg, a third "
-            "of the collision threshold)", lo=0.0, hi=2.0),
+            0.05, "and only once the watched a2 stayed within settle_a2_deg over this long, s; ours (one still "
+            "tick may be an overshoot's turning point)", lo=0.0, hi=5.0),
+        "settle_a2_deg": Param(
+            0.05, "spread of the watched a2 over settle_window_s that still counts as settled, deg; ours (the "
+            "baseline a2 must not be read while the watched digit moves: a sixth of the 0.3 deg collision "
+            "threshold, 2 counts of the 14-bit encoders; judged on positions, since the board's velocity "
+            "estimate dithers by ~0.03 turn/s at rest)", lo=0.0, hi=5.0),
         "settle_timeout_s": Param(
             3.0, "digits not settled this long after the first tick: abort, s; ours (digits_speed 5 settles "
             "in about 1.2 s)", lo=0.0, hi=30.0),
@@ -285,7 +287,7 @@ class SlamSequence(Controller):
         P = self.params
         self._plan = self._digit_plan()  # {phase code: {axis field: value}} for the 16 digit fields
         self._t0: float | None = None
-        self._t_still: float | None = None
+        self._a2_hist: deque[tuple[float, float]] = deque()  # (t, watched a2) over the settle window
         self._t_slam = 0.0
         self._z_slam = 0.0
         self._a2_init = 0.0
@@ -299,11 +301,6 @@ class SlamSequence(Controller):
         raise NotImplementedError
 
     def _watched_a2(self, obs: dict[str, float]) -> float:
-        raise NotImplementedError
-
-    def _watched_sides(self) -> tuple[str, ...]:
-        """The fingers whose a2 is watched: only their axes must settle before the slam (a limp finger at
-        pos_gain 0, as in hss_doritos, never settles and does not need to)."""
         raise NotImplementedError
 
     def _smack_vel(self) -> float:
@@ -333,15 +330,16 @@ class SlamSequence(Controller):
         self._enter(ScoopPhase.ABORTED, t, reason=reason)
 
     def _settled(self, obs: dict[str, float], t: float) -> bool:
+        """The watched a2's spread over the last settle_window_s is within settle_a2_deg (window covered)."""
         P = self.params
-        axes = [a for side in self._watched_sides() for a in ddh.SIDE_AXES[side]]
-        still = all(abs(obs[f"{a}.vel"]) <= P["settle_vel_turns_s"] for a in axes)
-        if not still:
-            self._t_still = None
+        hist = self._a2_hist
+        hist.append((t, self._watched_a2(obs)))
+        while hist[0][0] < t - P["settle_window_s"] - 1e-9:
+            hist.popleft()
+        if t - hist[0][0] < P["settle_window_s"] - 1e-9:
             return False
-        if self._t_still is None:
-            self._t_still = t
-        return t - self._t_still >= P["settle_window_s"] - 1e-12
+        values = [a2 for _, a2 in hist]
+        return max(values) - min(values) <= P["settle_a2_deg"]
 
     def step(self, obs: dict[str, float]) -> dict[str, float]:
         t = float(obs["t"])
@@ -448,9 +446,6 @@ class Scooping(SlamSequence):
 
     def _watched_a2(self, obs: dict[str, float]) -> float:
         return finger_a2_deg(obs, THUMB_SIDE)
-
-    def _watched_sides(self) -> tuple[str, ...]:
-        return (THUMB_SIDE,)
 
 
 __all__ = ["AXES", "COMMAND_FIELDS", "PARAMS", "PrescoopPoints", "Scooping", "ScoopPhase", "SlamSequence",

@@ -73,10 +73,11 @@ HAND_PARAMS: dict[str, Param] = {
                                "(assumed); at the attack angle its leading edge rides ~0.17 mm above the table, "
                                "low on a 0.75 mm card's rounded edge", lo=5e-5, hi=0.005),
     "digit_width_m": Param(0.012, "width of the digits along the motor shafts, m (assumed)", lo=0.002, hi=0.05),
-    "encoder_model": Param("exact", "what each AxisController is fed: 'exact' joint position and velocity, or "
-                           "'pll': the board's estimator (EncoderPLL: 16384 counts, bandwidth 1000 rad/s, 8 kHz "
-                           "ticks), whose lag also filters impact spikes before the overspeed check",
-                           choices=("exact", "pll")),
+    "encoder_model": Param("pll", "what each AxisController is fed: 'pll', the board's estimator (EncoderPLL: "
+                           "16384 counts, bandwidth 1000 rad/s, 8 kHz ticks), as on the rig; or 'exact' joint "
+                           "position and velocity. With 'exact' the rigid impact's velocity spike, which grows as "
+                           "the step shrinks, reaches the overspeed check: at 4 kHz it tripped ODrive overspeed "
+                           "errors in 7 of 10 domino scoops, at 2 kHz in none", choices=("exact", "pll")),
     "carriage_force_n": Param(2000.0, "force limit of each carriage axis servo, N (a UR10 is motion controlled: "
                               "far stronger than the digits)", lo=1.0, hi=1e5),
     "arm_speed_max_m_s": Param(1.0, "TCP speed limit of the carriage, m/s (UR10 typical maximum tool speed)",

@@ -16,8 +16,8 @@ Observation (dict, control rate):
 | field | unit | meaning |
 |---|---|---|
 | t | s | time since reset |
-| {L0,L1,R0,R1}.pos | turns | ODrive encoder.pos_estimate (exact joint angle through the rig calibration) |
-| {L0,L1,R0,R1}.vel | turns/s | ODrive encoder.vel_estimate (exact joint velocity) |
+| {L0,L1,R0,R1}.pos | turns | ODrive encoder.pos_estimate through the rig calibration (the board's PLL) |
+| {L0,L1,R0,R1}.vel | turns/s | ODrive encoder.vel_estimate (the PLL's; exact joint state: encoder_model) |
 | tcp.x, tcp.y, tcp.z | m | gripper-frame origin (between the motor axes), world |
 | tcp.vx, tcp.vy, tcp.vz | m/s | its velocity, world |
 
