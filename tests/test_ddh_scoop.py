@@ -120,8 +120,8 @@ def test_carriage_speedl_profile(plant):
     assert max(vz) < 0.31
     # speed and acceleration are clamped to the arm's limits
     plant.hand.speedl((0.0, 0.0, -5.0), 1000.0)
-    assert plant.hand.v_cmd[2] == pytest.approx(-plant.params["arm_speed_max_m_s"])
-    assert plant.hand.a_cmd == plant.params["arm_acc_max_m_s2"]
+    assert plant.hand.profile.v_cmd[2] == pytest.approx(-plant.params["arm_speed_max_m_s"])
+    assert plant.hand.profile.a_cmd == plant.params["arm_acc_max_m_s2"]
 
 
 def test_two_resets_are_bit_identical(plant):

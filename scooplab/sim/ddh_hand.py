@@ -34,6 +34,7 @@ from scooplab.params import Param
 from scooplab.robots import ddh
 from scooplab.robots.encoder_pll import EncoderPLL
 from scooplab.robots.odrive_axis import AxisConfig, AxisController
+from scooplab.robots.speedl import SpeedlProfile
 
 MM = 1e-3
 SIDES = ("L", "R")
@@ -142,11 +143,7 @@ class DDHHand:
         self.fingers = {s: Finger(s, geo=_digit_geometry(s)) for s in SIDES}
         self._build(P, thetas_deg)
         # speedl profile state (world frame)
-        self.v_prof = [0.0, 0.0, 0.0]
-        self.x_prof = [0.0, 0.0, 0.0]
-        self.v_cmd = [0.0, 0.0, 0.0]
-        self.a_cmd = 0.0
-        self.v_max, self.a_max = P["arm_speed_max_m_s"], P["arm_acc_max_m_s2"]
+        self.profile = SpeedlProfile(P["arm_speed_max_m_s"], P["arm_acc_max_m_s2"])  # offsets from origin0
         self.carriage_force = [P["carriage_force_n"]] * 3
         cfg = AxisConfig(phase_resistance_ohm=P["motor_phase_resistance_ohm"],
                          motor_torque_constant=P["motor_torque_constant_nm_a"],
@@ -357,26 +354,14 @@ class DDHHand:
 
     def speedl(self, v, acc: float) -> None:
         """UR speedl: approach the TCP velocity v (m/s, world) at acceleration acc (m/s^2), both clamped."""
-        n = math.sqrt(sum(x * x for x in v))
-        scale = min(1.0, self.v_max / n) if n > 0 else 1.0
-        self.v_cmd = [float(x) * scale for x in v]
-        self.a_cmd = min(max(float(acc), 0.0), self.a_max)
+        self.profile.command(v, acc)
 
     def step(self) -> None:
         """One physics step's actuation (call before stepSimulation): carriage profile and the four axes."""
         p, dt = self._p, self.dt
-        vp, vc = self.v_prof, self.v_cmd
-        dv = [vc[i] - vp[i] for i in range(3)]
-        n = math.sqrt(dv[0] ** 2 + dv[1] ** 2 + dv[2] ** 2)
-        lim = self.a_cmd * dt
-        if n <= lim:
-            self.v_prof = vp = list(vc)
-        else:
-            k = lim / n
-            self.v_prof = vp = [vp[i] + k * dv[i] for i in range(3)]
-        xp = self.x_prof
-        for i in range(3):
-            xp[i] += vp[i] * dt
+        prof = self.profile
+        prof.step(dt)
+        vp, xp = prof.v, prof.x
         states = p.getJointStates(self.body, self._read_list)
         # velocity servo on the profile with a position correction (bandwidth 50 rad/s) against drift
         target = [vp[i] + 50.0 * (xp[i] - states[i][0]) for i in range(3)]
