@@ -1,0 +1,213 @@
+"""ODrive boards emulated on pseudo-terminals, in real time: a client opens ``emulator.paths[i]`` as it would
+open ``/dev/ttyACM0`` and speaks the ASCII protocol to :class:`~scooplab.hw.emulated_board.EmulatedBoard` i.
+
+Threads: one per board reads its pty, splits lines as the firmware does, and answers
+(:func:`scooplab.hw.ascii_firmware.execute_line`); one steps the physics. Time is the wall clock: before a line
+is handled the boards are brought up to "now" (whole steps of ``dt_s``), and the physics thread does the same
+every ``tick_s`` so that watchdogs expire without traffic. So state changes land on the step grid, set points
+act from the step after they arrive, and the physics thread wakes only every few milliseconds. One lock covers
+all boards, since one plant may couple them (a hand's fingers, the PyBullet scene).
+
+Usage::
+
+    with OdriveEmulator(n_boards=2) as emu:
+        client = OdriveAscii(emu.paths[0])
+        emu.set_silent(0)            # faults: set_silent, set_reply_delay, inject_axis_error, lose_encoder
+
+If the host falls behind by more than ``max_lag_s`` (a stalled machine), the missed time is skipped, not
+replayed, and counted in :attr:`OdriveEmulator.skipped_s`.
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import select
+import threading
+import time
+import tty
+
+from scooplab.hw import odrive_enums as E
+from scooplab.hw.ascii_firmware import LineAssembler, execute_line
+from scooplab.hw.emulated_board import EmulatedBoards
+from scooplab.hw.emulated_plant import Plant
+from scooplab.robots.odrive_axis import AxisConfig
+
+WRITE_STALL_S = 1.0  # a reply the client does not take within this is dropped (a full USB CDC buffer)
+
+
+class OdriveEmulator:
+    """Boards on ptys, in real time; a context manager (``start()`` / ``stop()``).
+
+    Args:
+        n_boards: number of boards (two axes each); the hand has two.
+        plant: the mechanics behind all axes (default: one free rotor per axis, see
+            :class:`~scooplab.hw.emulated_board.RotorPlant`); its ``dt_s`` is the physics step.
+        dt_s: physics step without a plant, s.
+        config: every axis's boot configuration (default: the authors' saved board file).
+        fw_version: firmware to emulate (reply format, version properties): (0, 5, 1) by default.
+        encoder_model: "pll" (the board's estimator) or "exact".
+        tick_s: how often the physics thread catches up with the clock, s.
+        max_lag_s: the largest backlog replayed at once, s.
+    """
+
+    def __init__(self, n_boards: int = 2, *, plant: Plant | None = None, dt_s: float = 1e-3,
+                 config: AxisConfig | None = None, fw_version: tuple[int, int, int] = (0, 5, 1),
+                 encoder_model: str = "pll", tick_s: float = 0.005, max_lag_s: float = 0.25):
+        self.hw = EmulatedBoards(n_boards, plant, dt_s, config, fw_version, encoder_model)
+        self.boards = self.hw.boards
+        self.tick_s, self.max_lag_s = float(tick_s), float(max_lag_s)
+        self.lock = threading.RLock()
+        self.skipped_s = 0.0
+        self.lines_handled = 0
+        self.internal_errors: list[str] = []   # model exceptions (a bug, not a board behaviour); tests check it
+        self.paths: list[str] = []
+        self._fds: list[tuple[int, int]] = []   # (master, slave) per board
+        self._threads: list[threading.Thread] = []
+        self._stop = threading.Event()
+        self._wake_r = self._wake_w = -1
+        self._t0 = 0.0
+
+    # --- lifecycle --------------------------------------------------------------------------------------
+    def start(self) -> OdriveEmulator:
+        """Open one pty per board and start serving; :attr:`paths` then names the devices."""
+        if self._threads:
+            return self
+        self._stop.clear()
+        self._wake_r, self._wake_w = os.pipe()
+        for _ in self.boards:
+            master, slave = os.openpty()
+            tty.setraw(slave)        # no echo, no CR/LF translation: bytes pass as on a USB CDC port
+            os.set_blocking(master, False)
+            self._fds.append((master, slave))
+            self.paths.append(os.ttyname(slave))
+        self._t0 = time.monotonic()
+        self._threads = [threading.Thread(target=self._serve, args=(i,), name=f"odrive-emu-{i}", daemon=True)
+                         for i in range(len(self.boards))]
+        self._threads.append(threading.Thread(target=self._physics, name="odrive-emu-physics", daemon=True))
+        for t in self._threads:
+            t.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop the threads and close the ptys (a client still holding one then sees the device vanish)."""
+        if not self._threads:
+            return
+        self._stop.set()
+        os.write(self._wake_w, b"x")
+        for t in self._threads:
+            t.join(timeout=2.0)
+        for master, slave in self._fds:
+            os.close(master)
+            os.close(slave)
+        os.close(self._wake_r)
+        os.close(self._wake_w)
+        self._threads, self._fds, self.paths = [], [], []
+
+    def __enter__(self) -> OdriveEmulator:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    # --- clock ------------------------------------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        """Emulated time, s (the boards' step count times ``dt_s``, plus any skipped time)."""
+        return self.hw.steps * self.hw.dt_s + self.skipped_s
+
+    def catch_up(self) -> None:
+        """Step the boards up to the wall clock (call with :attr:`lock` held)."""
+        behind = (time.monotonic() - self._t0) - self.time_s
+        n = int(behind / self.hw.dt_s)
+        max_n = int(self.max_lag_s / self.hw.dt_s)
+        if n > max_n:
+            self.skipped_s += (n - max_n) * self.hw.dt_s
+            n = max_n
+        if n > 0:
+            self.hw.step(n)
+
+    # --- faults -----------------------------------------------------------------------------------------
+    def set_silent(self, board: int, silent: bool = True) -> None:
+        """The board stops (or resumes) hearing and answering; it keeps running, so its watchdog starves."""
+        with self.lock:
+            self.boards[board].faults.silent = bool(silent)
+
+    def set_reply_delay(self, board: int, delay_s: float) -> None:
+        """Each line reaching the board is handled ``delay_s`` after it arrived (0: at once)."""
+        with self.lock:
+            self.boards[board].faults.reply_delay_s = max(0.0, float(delay_s))
+
+    def inject_axis_error(self, board: int, axis: int, axis_error: int = E.AXIS_ERROR_MOTOR_FAILED,
+                          motor_error: int = E.MOTOR_ERROR_DRV_FAULT) -> None:
+        """The axis reports an error (default MOTOR_FAILED with DRV_FAULT) and, if armed, drops to IDLE."""
+        with self.lock:
+            self.catch_up()
+            self.boards[board].axes[axis].inject_error(axis_error, motor_error)
+
+    def lose_encoder(self, board: int, axis: int, lost: bool = True) -> None:
+        """The axis's encoder stops answering (ENCODER_FAILED, estimate frozen), or comes back."""
+        with self.lock:
+            self.catch_up()
+            ax = self.boards[board].axes[axis]
+            if lost:
+                ax.lose_encoder()
+            else:
+                ax.restore_encoder()
+
+    # --- threads ----------------------------------------------------------------------------------------
+    def _physics(self) -> None:
+        while not self._stop.wait(self.tick_s):
+            with self.lock:
+                self._guarded(self.catch_up)
+
+    def _guarded(self, fn, *args):
+        """fn(*args); an exception of the model is recorded and the thread goes on (the board then says nothing)."""
+        try:
+            return fn(*args)
+        except Exception as e:  # keep serving; the tests assert internal_errors stays empty
+            self.internal_errors.append(f"{type(e).__name__}: {e}")
+            return b""
+
+    def _serve(self, index: int) -> None:
+        board = self.boards[index]
+        master = self._fds[index][0]
+        lines = LineAssembler()
+        pending: collections.deque[tuple[float, bytes]] = collections.deque()  # (due time, line)
+        while not self._stop.is_set():
+            wait = max(0.0, pending[0][0] - time.monotonic()) if pending else None
+            readable, _, _ = select.select([master, self._wake_r], [], [], wait)
+            if master in readable:
+                try:
+                    data = os.read(master, 4096)
+                except (BlockingIOError, InterruptedError):
+                    data = b""
+                except OSError:      # EIO: no slave side open any more
+                    data = b""
+                    self._stop.wait(0.01)
+                if data and not board.faults.silent:
+                    due = time.monotonic() + board.faults.reply_delay_s
+                    pending.extend((due, line) for line in lines.feed(data))
+            while pending and pending[0][0] <= time.monotonic():
+                line = pending.popleft()[1]
+                with self.lock:
+                    if board.faults.silent:
+                        continue
+                    self._guarded(self.catch_up)
+                    reply = self._guarded(execute_line, board, line)
+                    self.lines_handled += 1
+                if reply:
+                    self._write(master, reply)
+
+    def _write(self, fd: int, data: bytes) -> None:
+        deadline = time.monotonic() + WRITE_STALL_S
+        view = memoryview(data)
+        while view and not self._stop.is_set():
+            try:
+                view = view[os.write(fd, view):]
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    return
+                select.select([], [fd], [], 0.01)
+            except OSError:
+                return
