@@ -1,14 +1,15 @@
 """Safety on the rig: every command bounded by the rig's limits before anything is sent, and the fault sequence.
 
 On any fault, timeout or Ctrl-C: stop the arm first (it carries the hand into the table at up to 0.47 m/s),
-then disarm every board that answers, each under its own deadline, so one silent board cannot keep the others
-armed; then refuse the next trial until the errors are cleared (`Interlock`). `emergency_stop` returns what it
-did and when, for the trial's log.
+then disarm every board that answers, all at once and each under its own deadline, so one silent board can
+neither keep the others armed nor delay them; then refuse the next trial until the errors are cleared
+(`Interlock`). `emergency_stop` returns what it did and when, for the trial's log.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -90,7 +91,9 @@ class StopRecord:
 
 def emergency_stop(reason: str, arm: Stoppable | None, boards: Iterable[Disarmable], stop_acc: float,
                    clock: Callable[[], float] = time.monotonic) -> StopRecord:
-    """Arm first, then every board; a step that fails is recorded and the sequence goes on."""
+    """Arm first, then every board at once (one thread each, so a silent board's deadline does not delay the
+    others); a step that fails is recorded and the sequence goes on. Steps are listed arm first, then the
+    boards in the order given, each with the time it finished."""
     rec = StopRecord(reason)
     t0 = clock()
     if arm is not None:
@@ -99,12 +102,22 @@ def emergency_stop(reason: str, arm: Stoppable | None, boards: Iterable[Disarmab
             rec.steps.append((clock() - t0, "arm.stopl", True, f"{stop_acc:g} m/s^2"))
         except Exception as e:  # noqa: BLE001 - a failing arm must not keep the hand armed
             rec.steps.append((clock() - t0, "arm.stopl", False, f"{type(e).__name__}: {e}"))
-    for board in boards:
+    boards = list(boards)
+    results: list[tuple[float, str, bool, str] | None] = [None] * len(boards)
+
+    def disarm(i: int, board: Disarmable) -> None:
         try:
             board.disarm()
-            rec.steps.append((clock() - t0, f"{board.name}.disarm", True, "idle"))
+            results[i] = (clock() - t0, f"{board.name}.disarm", True, "idle")
         except Exception as e:  # noqa: BLE001 - disarm the boards that answer
-            rec.steps.append((clock() - t0, f"{board.name}.disarm", False, f"{type(e).__name__}: {e}"))
+            results[i] = (clock() - t0, f"{board.name}.disarm", False, f"{type(e).__name__}: {e}")
+
+    threads = [threading.Thread(target=disarm, args=(i, b), daemon=True) for i, b in enumerate(boards)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()  # each disarm is bounded by its board's own deadline
+    rec.steps += [r for r in results if r is not None]
     return rec
 
 
