@@ -147,6 +147,71 @@ class _Progress:
             self._bar.stop()
 
 
+@main.group()
+def hw():
+    """The real rig: check its boards, or emulate them.
+
+    \b
+    Examples:
+      scooplab hw emulate --boards 2      # serve two ODrive boards on ptys (paths printed first)
+      scooplab hw check /dev/ttyACM0 /dev/ttyACM1
+      scooplab hw check --rig rigs/ddh.toml
+    """
+
+
+@hw.command()
+@click.option("--boards", type=click.IntRange(1, 8), default=2, show_default=True, help="Boards to serve.")
+@click.option("--fw", "fw", type=click.Choice(["0.5.1", "0.5.2", "0.5.6"]), default="0.5.1", show_default=True,
+              help="Firmware to emulate (reply formats).")
+def emulate(boards, fw):
+    """Serve emulated ODrive boards (ASCII protocol) on pseudo-terminals until stopped.
+
+    Prints each board's device path, one per line, then serves (each axis: the simulation's ODrive 0.5
+    model on a free rotor) until Ctrl-C, SIGTERM or the end of stdin.
+
+    \b
+    Example:
+      scooplab hw emulate --boards 2
+    """
+    from scooplab.hw.emulator import serve
+
+    serve(boards, tuple(int(x) for x in fw.split(".")))
+
+
+@hw.command()
+@click.argument("ports", nargs=-1)
+@click.option("--rig", type=click.Path(path_type=Path), default=None, help="Take the ports from a rig file.")
+@click.option("--timeout", "timeout_s", type=click.FloatRange(0.001, 10.0), default=0.1, show_default=True,
+              help="Deadline per board call, s.")
+def check(ports, rig, timeout_s):
+    """Find the boards and print firmware, bus voltage, axis states, encoder positions and errors.
+
+    Exit status 0 when every board answers without axis errors, 1 otherwise, 2 for bad input.
+
+    \b
+    Example:
+      scooplab hw check /dev/ttyACM0 /dev/ttyACM1
+    """
+    from scooplab.hw.check import check_boards
+
+    ports = list(ports)
+    if rig is not None:
+        from scooplab.hw.rig_config import RigConfigError, load
+
+        try:
+            cfg = load(rig)
+        except RigConfigError as e:
+            _fail(str(e))
+        if cfg.transport != "ascii":
+            _fail(f"{rig}: hw check speaks the ASCII transport; this rig uses {cfg.transport}")
+        ports += [cfg.boards["L"], cfg.boards["R"]]
+    if not ports:
+        _fail("give the boards' ports, or --rig FILE")
+    lines, healthy = check_boards(ports, timeout_s)
+    click.echo("\n".join(lines))
+    sys.exit(0 if healthy else 1)
+
+
 @main.command("list")
 @click.argument("protocol", type=click.Path(path_type=Path), required=False)
 @click.option("--reps", type=click.IntRange(1, 100_000), default=None, help="As for run.")
@@ -241,7 +306,7 @@ def replay(trial, resim, rrd, figure):
     except ProtocolError as e:
         _fail(f"the attached protocol: {e}")
     for v in verdicts:
-        click.echo(f"{'PASS' if v.ok else 'FAIL'}  {v.check:10s} {v.detail}")
+        click.echo(f"{'SKIP' if v.skipped else 'PASS' if v.ok else 'FAIL'}  {v.check:10s} {v.detail}")
     for path in (rrd, figure):
         if path is not None:
             click.echo(f"wrote {path}")

@@ -25,6 +25,7 @@ class Verdict:
     check: str
     ok: bool
     detail: str
+    skipped: bool = False  # the check does not apply to this trial (ok stays True: nothing failed)
 
 
 def _rows(log: TrialLog, name: str) -> list[dict[str, float]]:
@@ -36,6 +37,8 @@ def rejudge(log: TrialLog) -> Verdict:
     meta = log.meta
     if meta["outcome"] == "error":
         return Verdict("rejudge", True, f"trial ended in error ({meta['reason']}); nothing to re-judge")
+    if getattr(outcome.CRITERIA[meta["criterion"]], "LABELLED", False):
+        return Verdict("rejudge", True, f"labelled, not re-judged: {meta['outcome']} ({meta['reason']})")
     judge = outcome.CRITERIA[meta["criterion"]](meta["params"])
     truth, cmd = log.channels["truth"], log.channels["cmd"]
     verdict = None
@@ -70,9 +73,13 @@ def replay_controller(log: TrialLog) -> Verdict:
 
 
 def resimulate(log: TrialLog) -> tuple[Verdict, TrialLog | None]:
+    from scooplab.runner.pool import REAL_TIME_SCENES
     from scooplab.runner.trial import run_trial
 
     meta = log.meta
+    if meta.get("scene") in REAL_TIME_SCENES:
+        return Verdict("resim", True, f"a {meta['scene']} trial ran in real time against the rig (or its "
+                       "emulation): nothing to re-simulate; the controller replay is its check", skipped=True), None
     text = log.attachments.get("protocol.toml")
     if text is None:
         return Verdict("resim", False, "the log has no protocol attachment"), None

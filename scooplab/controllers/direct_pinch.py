@@ -133,7 +133,7 @@ class DirectPinch(SlamSequence):
     """Slam with both digits open, pinch on the collision, reverse and lift (paper A's control group)."""
 
     name = "direct_pinch"
-    SCENES = ("ddh_scoop",)
+    SCENES = ("ddh_scoop", "ddh_rig")
     PARAMS = PARAMS
     PHASES = PinchPhase
 

@@ -334,9 +334,12 @@ class SlamSequence(Controller):
         P = self.params
         hist = self._a2_hist
         hist.append((t, self._watched_a2(obs)))
-        while hist[0][0] < t - P["settle_window_s"] - 1e-9:
+        start = t - P["settle_window_s"] + 1e-9
+        # keep the newest sample at or before the window's start: with a rig's uneven ticks no sample may
+        # fall exactly on it, and the window must still count as covered
+        while len(hist) > 1 and hist[1][0] <= start:
             hist.popleft()
-        if t - hist[0][0] < P["settle_window_s"] - 1e-9:
+        if hist[0][0] > start:
             return False
         values = [a2 for _, a2 in hist]
         return max(values) - min(values) <= P["settle_a2_deg"]
@@ -413,7 +416,7 @@ class Scooping(SlamSequence):
     """
 
     name = "scooping"
-    SCENES = ("ddh_scoop",)
+    SCENES = ("ddh_scoop", "ddh_rig")
     PARAMS = PARAMS
     PHASES = ScoopPhase
 

@@ -211,3 +211,32 @@ class OdriveEmulator:
                 select.select([], [fd], [], 0.01)
             except OSError:
                 return
+
+
+def serve(n_boards: int = 2, fw_version: tuple[int, int, int] = (0, 5, 1), out=None) -> None:
+    """`scooplab hw emulate`: start the boards, print each device path on its own line (flushed) before
+    anything else, then serve until SIGTERM / SIGINT or until stdin closes (a parent that dies takes the
+    emulator with it)."""
+    import signal
+    import sys
+
+    out = out or sys.stdout
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    with OdriveEmulator(n_boards=n_boards, fw_version=fw_version) as emu:
+        for path in emu.paths:
+            print(path, file=out, flush=True)
+
+        def watch_stdin() -> None:
+            try:
+                while sys.stdin.read(1):
+                    pass
+            except (OSError, ValueError):
+                pass
+            stop.set()
+
+        if not sys.stdin.isatty():
+            threading.Thread(target=watch_stdin, daemon=True).start()
+        while not stop.wait(0.2):
+            pass

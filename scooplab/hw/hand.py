@@ -69,6 +69,7 @@ class RigHand:
         here = self.read()
         for name in AXES:
             ax = self._axis[name]
+            ax.disable_watchdog()  # a watchdog left on (the previous trial's) would expire again at once
             ax.clear_errors()
             ax.set_input_mode(E.INPUT_MODE_POS_FILTER)
             ax.set_gains(pos_gain=cmd[f"{name}.pos_gain"], vel_gain=cmd[f"{name}.vel_gain"], vel_integrator_gain=0.0)

@@ -15,7 +15,8 @@ import pandas as pd
 from scooplab.log.mcap_io import LogError, read_meta
 
 META_COLUMNS = ("trial_id", "protocol_name", "paper", "scene", "controller", "rep", "seed", "outcome",
-                "reason", "t_contact_s", "t_grasp_s", "t_hold_s", "wall_time_s", "sim_time_s", "n_ticks")
+                "reason", "t_contact_s", "t_grasp_s", "t_hold_s", "wall_time_s", "sim_time_s", "n_ticks",
+                "loop_hz_mean", "loop_dt_p99_s", "loop_late_max_s")
 
 
 def trial_files(run_dir: Path) -> list[Path]:

@@ -620,6 +620,12 @@ def _notes(d: pd.DataFrame, table: pd.DataFrame) -> str:
     rest = not_in_table(d)
     lines.append("Trials not in Table I: " + ("none." if not rest else f"{int((d['table_row'] < 0).sum())}"))
     lines += [f"  {x}" for x in rest]
+    if "loop_hz_mean" in d.columns and d["loop_hz_mean"].notna().any():  # trials of a real-time (rig) plant
+        hz = pd.to_numeric(d["loop_hz_mean"], errors="coerce").dropna()
+        p99 = pd.to_numeric(d["loop_dt_p99_s"], errors="coerce").dropna()
+        late = pd.to_numeric(d["loop_late_max_s"], errors="coerce").dropna()
+        lines.append(f"Rig control loop over {len(hz)} trials: {hz.mean():.0f} Hz mean (min {hz.min():.0f}), period "
+                     f"p99 {1e3 * p99.max():.2f} ms, worst lateness {1e3 * late.max():.1f} ms.")
     return "\n".join(lines)
 
 

@@ -24,6 +24,7 @@ from scooplab.runner import run_dir as rd
 RERUN_MODES = ("all", "failures", "none")
 UNWRITTEN = "unwritten"  # a trial whose file could not be committed: not finished, re-run on resume
 MAX_UNWRITTEN = 5        # this many in a row (a full disk, a vanished RUN_DIR) stops the run
+REAL_TIME_SCENES = ("ddh_rig",)  # hardware (or its emulation): never in parallel
 RERUN_RATE_HZ = 50.0  # viewing rate of the per-trial .rrd; the MCAP keeps the full control rate
 
 
@@ -70,11 +71,16 @@ def _work(spec: TrialSpec) -> dict:
 
 
 def _in_process(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str) -> Iterator[dict]:
-    for spec in todo:
-        try:
-            yield execute_trial(protocol, spec, run_dir, rerun)
-        except (OSError, LogError) as e:  # the trial ran but its file could not be committed
-            yield {"trial_id": spec.trial_id, "outcome": UNWRITTEN, "reason": f"{type(e).__name__}: {e}"}
+    try:
+        for spec in todo:
+            try:
+                yield execute_trial(protocol, spec, run_dir, rerun)
+            except (OSError, LogError) as e:  # the trial ran but its file could not be committed
+                yield {"trial_id": spec.trial_id, "outcome": UNWRITTEN, "reason": f"{type(e).__name__}: {e}"}
+    finally:  # the run is over (or stopped): a rig's arm is stopped and its boards disarmed, its emulator ended
+        from scooplab.runner.trial import close_plants
+
+        close_plants()
 
 
 def _pooled(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str, workers: int
@@ -128,6 +134,8 @@ def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: 
     result = RunResult(run_dir, len(specs), done, notes=notes)
     workers = workers or os.cpu_count() or 1
     workers = max(1, min(workers, len(todo) or 1))
+    if protocol.scene in REAL_TIME_SCENES:  # one rig: its trials run one after another, in this process
+        workers = 1
     if on_start:
         on_start(result, len(todo))
     results = (_in_process(protocol, todo, run_dir, rerun) if workers == 1

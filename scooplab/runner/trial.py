@@ -36,6 +36,13 @@ def _plant(protocol: Protocol):
     return _PLANTS[key]
 
 
+def close_plants() -> None:
+    """Release every cached plant of this process (a rig's boards and arm, its emulator; a physics client)."""
+    while _PLANTS:
+        _, plant = _PLANTS.popitem()
+        plant.close()
+
+
 def trial_params(protocol: Protocol, spec: TrialSpec) -> tuple[dict[str, Any], dict[str, float], np.random.Generator]:
     """The trial's parameters with the noise model realised, the draws alone, and the Generator after them."""
     rng = np.random.default_rng(spec.seed)
@@ -127,6 +134,11 @@ def summarise(log: TrialLog) -> dict[str, Any]:
         touching = np.flatnonzero(truth.column("ball_gripper") > 0.5)
         if touching.size:
             out["t_contact_s"] = float(truth.time_s[touching[0]])
+    if truth is not None and len(truth) > 1 and "loop_dt_s" in truth.fields:  # a real-time plant's loop
+        dt = truth.column("loop_dt_s")[2:]  # the first ticks include the arming
+        out["loop_hz_mean"] = float(1.0 / dt.mean()) if dt.mean() > 0 else None
+        out["loop_dt_p99_s"] = float(np.percentile(dt, 99))
+        out["loop_late_max_s"] = float(truth.column("loop_late_s").max())
     first: dict[str, dict[str, float]] = {}
     for e in log.events:
         key = f"phase.{e.detail.get('phase')}" if e.kind == "phase" else e.kind

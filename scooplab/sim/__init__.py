@@ -14,6 +14,7 @@ from scooplab.params import Param
 SCENES: dict[str, str] = {
     "tactile_ball": "scooplab.sim.tactile_ball:TactileBallPlant",
     "ddh_scoop": "scooplab.sim.ddh_scoop:DDHScoopPlant",
+    "ddh_rig": "scooplab.hw.rig_plant:RigPlant",  # the real rig (or its emulation): same fields as ddh_scoop
 }
 
 

@@ -1,0 +1,250 @@
+"""The real rig (or its emulation) behind the plant interface: scene "ddh_rig", in real time.
+
+Observation and command fields are the simulation's (`scooplab.sim.ddh_scoop.OBS_FIELDS`, the slam
+controllers' COMMAND_FIELDS), so the same controllers run and the logs compare channel for channel. What only
+the rig has goes to the `truth` channel (`TRUTH_FIELDS`): control-loop timing, axis error words, the arm's
+watchdog kicks. There is no ground truth of the object on the rig: the outcome is labelled (criterion
+"operator_label").
+
+One control tick (the runner's `apply` then `advance`): every command is checked against the rig's limits
+(`scooplab.hw.safety.check_command`) before anything is sent; the hand's set points go out (``p`` feeds the
+boards' watchdogs), a changed speedl goes to the arm, the arm's watchdog is kicked; then the plant sleeps to
+the tick's deadline and reads the hand and the arm. Any fault (a limit, a timeout, an axis error, Ctrl-C
+between ticks) runs `emergency_stop` (arm first, then every board that answers), trips the interlock (the
+next trial is refused until `clear_interlock`) and raises `HardwareError`, which the runner records.
+
+Emulated (`emulate = true`): the plant starts `scooplab hw emulate` itself, in its own process (two boards on
+ptys, each axis the simulation's ODrive model on a free rotor), and a `SimulatedArm`, so a rig protocol runs
+with plain `scooplab run` through the real adapter code over real serial links, and stops it at the end.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+from scooplab.hw import odrive_enums as E
+from scooplab.hw.arm import SimulatedArm
+from scooplab.hw.deadline import HardwareError
+from scooplab.hw.safety import Interlock, StopRecord, check_command, emergency_stop
+from scooplab.params import Param
+from scooplab.sim.ddh_scoop import OBS_FIELDS
+
+AXES = ("L0", "L1", "R0", "R1")
+TRUTH_FIELDS = ("loop_dt_s", "loop_late_s", "axis_errors", "arm_kicks")
+
+PARAMS: dict[str, Param] = {
+    "rig": Param("", "the rig file (TOML, scooplab/hw/rig_config.py); empty with emulate = true: two emulated "
+                 "boards and a simulated arm"),
+    "emulate": Param(False, "serve the boards from scooplab.hw.emulator on ptys and use a simulated arm"),
+    "start_tcp_z_m": Param(0.37, "TCP height at the start of a trial, m (simulated arm; a real arm starts where "
+                           "the operator left it): hss_domino_fast's 150 mm x sin 60 deg + 0.24 m", lo=0.0, hi=2.0),
+    "stop_acc_m_s2": Param(5.0, "deceleration of the arm's emergency stop, m/s^2 (the scripts' stopl(5))", lo=0.1,
+                           hi=25.0),
+}
+
+
+class RigPlant:
+    PARAMS = PARAMS
+    obs_fields = OBS_FIELDS
+    truth_fields = TRUTH_FIELDS
+
+    def __init__(self, physics):
+        self.physics = physics
+        self.dt = float(physics.control_timestep_s)
+        self.interlock = Interlock()
+        self.events: list[tuple[str, dict[str, Any]]] = []
+        self.hand = self.arm = self.emulator = None
+        self._key: tuple | None = None
+        self.stops: list[StopRecord] = []
+
+    # -- connection (kept across trials) -----------------------------------------------------------------
+    def _connect(self, P: dict[str, Any]) -> None:
+        key = (P["rig"], bool(P["emulate"]))
+        if self._key == key:
+            return
+        self.close()
+        from scooplab.hw import rig_config as rc
+        from scooplab.hw.hand import RigHand
+
+        if P["emulate"]:
+            if P["rig"]:
+                raise HardwareError("rig: give either a rig file or emulate = true, not both")
+            paths = self._start_emulator()
+            cfg = rc.loads(f'[boards]\nL = "{paths[0]}"\nR = "{paths[1]}"\n', "<emulated rig>")
+        else:
+            if not P["rig"]:
+                raise HardwareError("rig: no rig file given (parameter `rig`) and emulate is false")
+            cfg = rc.load(P["rig"])
+        self.cfg = cfg
+        self.hand = RigHand.open(cfg)
+        if cfg.arm_host:
+            from scooplab.hw.arm import URArm
+
+            self.arm = URArm(cfg.arm_host, v_max=cfg.limits.arm_speed_max_m_s, a_max=cfg.limits.arm_acc_max_m_s2,
+                             timeout_s=cfg.arm_timeout_s)
+        else:
+            self.arm = SimulatedArm((0.0, 0.0, P["start_tcp_z_m"]), v_max=cfg.limits.arm_speed_max_m_s,
+                                    a_max=cfg.limits.arm_acc_max_m_s2)
+        self._key = key
+
+    def _start_emulator(self) -> list[str]:
+        """`scooplab hw emulate --boards 2` in its own process (its own interpreter: no GIL shared with this
+        control loop, as a real board's firmware shares none); its first two lines are the device paths. Its
+        stdin is our pipe: if this process dies, the emulator sees EOF and stops."""
+        import select
+        import subprocess
+        import sys
+
+        self.emulator = proc = subprocess.Popen([sys.executable, "-m", "scooplab", "hw", "emulate", "--boards", "2"],
+                                                stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        fd, data = proc.stdout.fileno(), b""
+        deadline = time.monotonic() + 30.0
+        while data.count(b"\n") < 2:  # raw reads: a buffered readline would hide the second line from select
+            ready, _, _ = select.select([fd], [], [], max(0.0, deadline - time.monotonic()))
+            chunk = os.read(fd, 4096) if ready else b""
+            if not chunk:
+                self._stop_emulator()
+                raise HardwareError("rig: the emulator did not print its device paths within 30 s")
+            data += chunk
+        return data.decode().split()[:2]
+
+    def _stop_emulator(self) -> None:
+        proc, self.emulator = self.emulator, None
+        if proc is None:
+            return
+        import subprocess
+
+        try:
+            proc.stdin.close()
+            proc.stdout.close()
+            proc.wait(timeout=3.0)
+        except (OSError, subprocess.TimeoutExpired):
+            proc.kill()
+            proc.wait()
+
+    # -- plant interface ---------------------------------------------------------------------------------
+    def reset(self, params: dict[str, Any], random_state: np.random.Generator) -> dict[str, float]:
+        self.params = P = {**{k: v.default for k, v in PARAMS.items()}, **params}
+        self.interlock.check()
+        self._connect(P)
+        for board in self.hand.disarmables():  # the previous trial left the hand armed (or its watchdog fired)
+            self._guard(board.disarm)
+        self.events = []
+        if isinstance(self.arm, SimulatedArm):  # the simulated arm starts each trial at rest at its start pose
+            self.arm.profile = type(self.arm.profile)(self.arm.v_max, self.arm.a_max, (0.0, 0.0, P["start_tcp_z_m"]))
+        self._armed = False
+        self._speedl: tuple | None = None
+        self._t0 = time.monotonic()
+        self._k = 0
+        self._late = self._loop_dt = 0.0
+        self._axis_errors = 0
+        self._last = self._t0
+        self._guard(self._read)
+        return self.observe()
+
+    def observe(self) -> dict[str, float]:
+        return dict(self._obs)
+
+    def apply(self, cmd: dict[str, float]) -> None:
+        self._guard(self._apply, cmd)
+
+    def advance(self) -> None:
+        self._k += 1
+        deadline = self._t0 + self._k * self.dt
+        wait = deadline - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+        now = time.monotonic()
+        self._late = max(0.0, now - deadline)
+        self._loop_dt, self._last = now - self._last, now
+        self._guard(self._read)
+
+    def truth(self) -> dict[str, float]:
+        return {"loop_dt_s": self._loop_dt, "loop_late_s": self._late, "axis_errors": float(self._axis_errors),
+                "arm_kicks": float(getattr(self.arm, "kicks", 0))}
+
+    def bodies(self) -> list:
+        return []
+
+    def poses(self) -> list[float]:
+        return []
+
+    def diverged(self) -> str | None:
+        return None
+
+    def close(self) -> None:
+        if self.hand is not None:
+            acc = getattr(self, "params", {}).get("stop_acc_m_s2", PARAMS["stop_acc_m_s2"].default)
+            self.stops.append(emergency_stop("closing the rig", self.arm, self.hand.disarmables(), acc))
+            self.hand.close()
+        if self.arm is not None:
+            self.arm.close()
+        self._stop_emulator()
+        self.hand = self.arm = None
+        self._key = None
+
+    def clear_interlock(self) -> None:
+        """After the operator has cleared the cause: errors cleared on every axis, interlock released."""
+        if self.hand is not None:
+            for board in self.hand.boards.values():
+                for ax in board.axes:
+                    ax.clear_errors()
+        self.interlock.clear()
+
+    # -- internals ---------------------------------------------------------------------------------------
+    def _apply(self, cmd: dict[str, float]) -> None:
+        check_command(self.cfg.limits, cmd)
+        if not self._armed:
+            t_arm = time.monotonic()
+            self.hand.arm(cmd)
+            self._armed = True
+            self._t0 += time.monotonic() - t_arm  # the arming's verified writes are not a late control tick
+        self.hand.command(cmd)
+        v = (cmd["arm.vx"], cmd["arm.vy"], cmd["arm.vz"], cmd["arm.acc"])
+        if v != self._speedl:
+            if v[:3] == (0.0, 0.0, 0.0):
+                self.arm.stopl(v[3])
+            else:
+                self.arm.speedl(v[:3], v[3])
+            self._speedl = v
+        self.arm.kick()
+
+    def _read(self) -> None:
+        hand = self.hand.read()
+        x, y, z, vx, vy, vz = self.arm.tcp()
+        obs = {"t": time.monotonic() - self._t0}  # the rig's clock since the reset (arming excluded)
+        for a in AXES:
+            obs[f"{a}.pos"], obs[f"{a}.vel"] = hand[a]
+        obs.update({"tcp.x": x, "tcp.y": y, "tcp.z": z, "tcp.vx": vx, "tcp.vy": vy, "tcp.vz": vz})
+        if not all(math.isfinite(v) for v in obs.values()):
+            raise HardwareError(f"rig: non-finite reading {obs}")
+        self._obs = obs
+        if self._armed and self._k % 50 == 0:  # every 0.1 s at 500 Hz: are the axes still in closed loop?
+            dropped = [(side, i) for side in ("L", "R") for i in (0, 1)
+                       if self.hand.boards[side].axes[i].current_state() != E.AXIS_STATE_CLOSED_LOOP_CONTROL]
+            self._axis_errors = len(dropped)
+            if dropped:
+                side, i = dropped[0]
+                errs = self.hand.boards[side].axes[i].errors()
+                raise HardwareError(f"rig: board {side} axis{i} left closed loop ({errs.describe()})")
+
+    def _guard(self, fn, *args) -> None:
+        """Run one rig step; on any fault: emergency stop, interlock, an event, and HardwareError."""
+        try:
+            fn(*args)
+        except (HardwareError, KeyboardInterrupt) as e:
+            reason = str(e) or type(e).__name__
+            rec = emergency_stop(reason, self.arm, self.hand.disarmables() if self.hand else [],
+                                 self.params["stop_acc_m_s2"])
+            self.stops.append(rec)
+            self.interlock.trip(reason)
+            self.events.append(("emergency_stop", rec.as_event()))
+            self._armed = False
+            if isinstance(e, KeyboardInterrupt):
+                raise
+            raise HardwareError(f"{reason} (arm stopped, boards disarmed: {rec.ok()})") from e

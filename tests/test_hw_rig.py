@@ -1,0 +1,119 @@
+"""The rig plant ("ddh_rig") against emulated boards in their own process: a rig protocol end to end with plain
+`scooplab run`, and the fault path (a board that stops answering, a command beyond the limits)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from scooplab import controllers
+from scooplab.hw.deadline import HardwareError
+from scooplab.hw.safety import SafetyError
+from scooplab.sim.physics import PhysicsSpec
+
+pytest.importorskip("serial")
+SPEC = PhysicsSpec(timestep_s=0.002, control_timestep_s=0.002)
+
+
+def _emulator_pids() -> list[int]:
+    out = []
+    for pid in os.listdir("/proc"):
+        if pid.isdigit():
+            try:
+                cmd = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if b"emulate" in cmd and b"scooplab" in cmd:
+                out.append(int(pid))
+    return out
+
+
+@pytest.mark.slow
+def test_the_emulated_rig_protocol_runs_end_to_end(tmp_path):
+    import scooplab
+    from scooplab.cli import embedded_protocol
+    from scooplab.log.mcap_io import read_trial
+    from scooplab.protocol import load
+    from scooplab.replay import replay
+    from scooplab.report import build
+    from scooplab.runner import pool
+
+    protocol = load(embedded_protocol("scooping/rig-emulated.toml"))
+    result = pool.run(protocol, tmp_path / "run", workers=2, rerun="all")  # a rig runs one trial at a time
+    assert result.counts == {"aborted": 2}
+    assert _emulator_pids() == []  # started and stopped by the run itself
+    df = scooplab.load_trials(tmp_path / "run")
+    assert set(df["reason"].str.contains("aborted")) == {True}
+    assert (df["loop_hz_mean"] > 400).all()  # the control loop over the emulated serial links
+    for path in df["path"]:
+        verdicts = {v.check: v for v in replay(path, resim=True)}
+        assert verdicts["controller"].ok and verdicts["rejudge"].ok and verdicts["resim"].skipped
+        assert {"obs", "cmd", "truth"} <= set(read_trial(path).channels)
+    text = build(tmp_path / "run")
+    assert "Rig control loop over 2 trials" in text and "Trials not in Table I: 2" in text
+
+
+@pytest.fixture
+def plant():
+    from scooplab.hw.rig_plant import RigPlant
+
+    p = RigPlant(SPEC)
+    yield p
+    for pid in _emulator_pids():
+        os.kill(pid, signal.SIGCONT)
+    p.close()
+    assert _emulator_pids() == []
+
+
+def _params(**extra):
+    ctrl = controllers.REGISTRY["scooping"]
+    return {**{k: v.default for k, v in ctrl.PARAMS.items()}, "emulate": True, **extra}
+
+
+def _run_ticks(plant, ctrl, obs, n):
+    for _ in range(n):
+        plant.apply(ctrl.step(obs))
+        plant.advance()
+        obs = plant.observe()
+    return obs
+
+
+def test_a_board_that_stops_answering_stops_the_arm_disarms_and_locks_the_rig(plant):
+    params = _params()
+    ctrl = controllers.make("scooping", params)
+    obs = plant.reset(params, np.random.default_rng(0))
+    obs = _run_ticks(plant, ctrl, obs, 150)  # armed, settling on the prescoop set points
+    (pid,) = _emulator_pids()
+    os.kill(pid, signal.SIGSTOP)  # both boards fall silent mid-trial
+    t0 = time.monotonic()
+    with pytest.raises(HardwareError, match="no reply"):
+        _run_ticks(plant, ctrl, obs, 100)
+    assert time.monotonic() - t0 < 0.1  # detected (a 20 ms call deadline) and the stop sequence done
+    rec = plant.stops[-1]
+    assert rec.steps[0][1] == "arm.stopl" and rec.steps[0][2]  # the arm first, and it stopped
+    assert plant.arm.profile.v_cmd == [0.0, 0.0, 0.0]
+    assert [s[2] for s in rec.steps[1:]] == [False, False]  # neither silent board could confirm its disarm
+    assert plant.events[-1][0] == "emergency_stop"
+    os.kill(pid, signal.SIGCONT)
+    with pytest.raises(SafetyError, match="refusing the next trial"):
+        plant.reset(params, np.random.default_rng(1))
+
+
+def test_a_command_beyond_the_rigs_limits_is_refused_before_anything_is_sent(plant):
+    params = _params()
+    ctrl = controllers.make("scooping", params)
+    obs = plant.reset(params, np.random.default_rng(0))
+    obs = _run_ticks(plant, ctrl, obs, 5)
+    cmd = {**ctrl.step(obs), "arm.vz": -0.9}  # faster than the default limit (0.6 m/s)
+    with pytest.raises(HardwareError, match="refusing speedl at 0.9 m/s"):
+        plant.apply(cmd)
+    assert plant.arm.profile.v_cmd == [0.0, 0.0, 0.0]
+    assert plant.interlock.tripped is not None
+    plant.clear_interlock()
+    obs = plant.reset(params, np.random.default_rng(1))  # cleared: the rig takes a trial again
+    assert obs["t"] >= 0.0
