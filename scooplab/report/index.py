@@ -25,7 +25,7 @@ def trial_files(run_dir: Path) -> list[Path]:
 
 
 CACHE_NAME = ".index-cache.json"  # in RUN_DIR; a cache of rows keyed by file, never trusted blindly
-CACHE_VERSION = 2  # 2: first_events columns
+CACHE_VERSION = 3  # 2: first_events columns; 3: loop timing columns
 
 
 def _row(path: Path) -> dict:
