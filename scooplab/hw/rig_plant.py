@@ -2,9 +2,9 @@
 
 Observation and command fields are the simulation's (`scooplab.sim.ddh_scoop.OBS_FIELDS`, the slam
 controllers' COMMAND_FIELDS), so the same controllers run and the logs compare channel for channel. What only
-the rig has goes to the `truth` channel (`TRUTH_FIELDS`): control-loop timing, axis error words, the arm's
-watchdog kicks. There is no ground truth of the object on the rig: the outcome is labelled (criterion
-"operator_label").
+the rig has goes to the `truth` channel (`TRUTH_FIELDS`): control-loop timing, axes out of closed loop, the
+arm's watchdog kicks, and at 50 Hz the boards' bus voltages and the motors' measured currents (Iq, A). There
+is no ground truth of the object on the rig: the outcome is labelled (criterion "operator_label").
 
 One control tick (the runner's `apply` then `advance`): every command is checked against the rig's limits
 (`scooplab.hw.safety.check_command`) before anything is sent; the hand's set points go out (``p`` feeds the
@@ -35,7 +35,9 @@ from scooplab.params import Param
 from scooplab.sim.ddh_scoop import OBS_FIELDS
 
 AXES = ("L0", "L1", "R0", "R1")
-TRUTH_FIELDS = ("loop_dt_s", "loop_late_s", "axis_errors", "arm_kicks")
+TRUTH_FIELDS = ("loop_dt_s", "loop_late_s", "axis_errors", "arm_kicks", "vbus_L_v", "vbus_R_v", "L0.iq_a", "L1.iq_a",
+                "R0.iq_a", "R1.iq_a")
+SLOW_EVERY = 10  # bus voltages and motor currents every 10th tick (50 Hz at 500 Hz): 6 round trips of ~0.1 ms
 
 PARAMS: dict[str, Param] = {
     "rig": Param("", "the rig file (TOML, scooplab/hw/rig_config.py); empty with emulate = true: two emulated "
@@ -143,6 +145,7 @@ class RigPlant:
         self._k = 0
         self._late = self._loop_dt = 0.0
         self._axis_errors = 0
+        self._slow = dict.fromkeys(TRUTH_FIELDS[4:], math.nan)
         self._last = self._t0
         self._guard(self._read)
         return self.observe()
@@ -166,7 +169,7 @@ class RigPlant:
 
     def truth(self) -> dict[str, float]:
         return {"loop_dt_s": self._loop_dt, "loop_late_s": self._late, "axis_errors": float(self._axis_errors),
-                "arm_kicks": float(getattr(self.arm, "kicks", 0))}
+                "arm_kicks": float(getattr(self.arm, "kicks", 0)), **self._slow}
 
     def bodies(self) -> list:
         return []
@@ -224,6 +227,12 @@ class RigPlant:
         if not all(math.isfinite(v) for v in obs.values()):
             raise HardwareError(f"rig: non-finite reading {obs}")
         self._obs = obs
+        if self._k % SLOW_EVERY == 0:  # sampled, held in between (the log's truth channel)
+            for side in ("L", "R"):
+                board = self.hand.boards[side]
+                self._slow[f"vbus_{side}_v"] = board.read_float("vbus_voltage")
+                for i, name in enumerate(("L0", "L1") if side == "L" else ("R0", "R1")):
+                    self._slow[f"{name}.iq_a"] = board.read_float(f"axis{i}.motor.current_control.Iq_measured")
         if self._armed and self._k % 50 == 0:  # every 0.1 s at 500 Hz: are the axes still in closed loop?
             dropped = [(side, i) for side in ("L", "R") for i in (0, 1)
                        if self.hand.boards[side].axes[i].current_state() != E.AXIS_STATE_CLOSED_LOOP_CONTROL]
