@@ -49,6 +49,7 @@ def test_the_emulated_rig_protocol_runs_end_to_end(tmp_path):
     assert _emulator_pids() == []  # started and stopped by the run itself
     df = scooplab.load_trials(tmp_path / "run")
     assert set(df["reason"].str.contains("aborted")) == {True}
+    print("loop_hz", df["loop_hz_mean"].tolist())
     assert (df["loop_hz_mean"] > 400).all()  # the control loop over the emulated serial links
     for path in df["path"]:
         verdicts = {v.check: v for v in replay(path, resim=True)}

@@ -33,15 +33,19 @@ class RigHand:
 
     @classmethod
     def open(cls, cfg: RigConfig) -> RigHand:
-        """Connect to both boards with the rig's transport (ASCII over serial; USB once it lands)."""
-        if cfg.transport != "ascii":
-            raise NotImplementedError("the USB transport is not wired into the hand yet; use transport = 'ascii'")
-        from scooplab.hw.odrive_ascii import OdriveAscii
-
+        """Connect to both boards with the rig's transport: ASCII over a serial port, or USB (the odrive
+        package; `boards.L` / `boards.R` are then the serial numbers odrivetool shows)."""
         boards: dict[str, Any] = {}
         try:
             for side in ("L", "R"):
-                boards[side] = OdriveAscii(cfg.boards[side], timeout_s=cfg.call_timeout_s)
+                if cfg.transport == "usb":
+                    from scooplab.hw.odrive_usb import OdriveUsb
+
+                    boards[side] = OdriveUsb.connect(cfg.boards[side], call_timeout_s=cfg.call_timeout_s)
+                else:
+                    from scooplab.hw.odrive_ascii import OdriveAscii
+
+                    boards[side] = OdriveAscii(cfg.boards[side], timeout_s=cfg.call_timeout_s)
         except BaseException:
             for b in boards.values():
                 b.close()

@@ -101,17 +101,24 @@ class RigPlant:
         import select
         import subprocess
         import sys
+        import tempfile
 
+        # its stderr to a file of its own: read back if it fails, and never a pipe or a terminal that could
+        # slow it (under pytest's capture, an inherited stderr cut the control loop from 500 to ~380 Hz)
+        self._emu_err = tempfile.TemporaryFile()  # noqa: SIM115 - lives as long as the emulator
         self.emulator = proc = subprocess.Popen([sys.executable, "-m", "scooplab", "hw", "emulate", "--boards", "2"],
-                                                stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+                                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._emu_err)
         fd, data = proc.stdout.fileno(), b""
         deadline = time.monotonic() + 30.0
         while data.count(b"\n") < 2:  # raw reads: a buffered readline would hide the second line from select
             ready, _, _ = select.select([fd], [], [], max(0.0, deadline - time.monotonic()))
             chunk = os.read(fd, 4096) if ready else b""
             if not chunk:
+                self._emu_err.seek(0)
+                tail = self._emu_err.read()[-300:].decode(errors="replace").strip().splitlines()
                 self._stop_emulator()
-                raise HardwareError("rig: the emulator did not print its device paths within 30 s")
+                raise HardwareError("rig: the emulator did not print its device paths within 30 s"
+                                    + (f" ({tail[-1]})" if tail else ""))
             data += chunk
         return data.decode().split()[:2]
 
@@ -128,6 +135,7 @@ class RigPlant:
         except (OSError, subprocess.TimeoutExpired):
             proc.kill()
             proc.wait()
+        self._emu_err.close()
 
     # -- plant interface ---------------------------------------------------------------------------------
     def reset(self, params: dict[str, Any], random_state: np.random.Generator) -> dict[str, float]:
