@@ -830,16 +830,29 @@ def test_a_missing_package_or_libusb_is_one_clear_line(monkeypatch, missing):
 
 def test_the_real_package_without_a_board_gives_up_at_its_timeout():
     """odrive 0.5.4's own find_any(timeout=...) never returns without a board (and spins a core): connect must not
-    depend on it."""
-    from scooplab.hw.odrive_usb import _odrive_modules
+    depend on it. In a subprocess: the package's USB discovery leaves a libusb event thread running in its
+    process for good, which would slow the real-time tests that follow in this one."""
+    import subprocess
+    import sys
 
-    try:
-        _odrive_modules()
-    except UsbUnavailable:
+    code = """
+import time
+from scooplab.hw.odrive_usb import OdriveUsb, UsbUnavailable, _odrive_modules
+try:
+    _odrive_modules()
+except UsbUnavailable:
+    print("SKIP"); raise SystemExit
+t0, cpu0 = time.monotonic(), time.process_time()
+try:
+    OdriveUsb.connect("FFFFFFFFFFFF", timeout_s=0.2)
+    print("CONNECTED")
+except UsbUnavailable as e:
+    print("GAVE UP", "within 0.2 s" in str(e), time.monotonic() - t0, time.process_time() - cpu0)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60).stdout.split()
+    if out[:1] == ["SKIP"]:
         pytest.skip("the odrive package (with libusb) is not installed")
-    t0 = time.monotonic()
-    cpu0 = time.process_time()
-    with pytest.raises(UsbUnavailable, match="within 0.2 s"):
-        OdriveUsb.connect("FFFFFFFFFFFF", timeout_s=0.2)
-    assert time.monotonic() - t0 < 0.2 + 0.2           # discovery starts a libusb thread the first time
-    assert time.process_time() - cpu0 < 0.15           # no busy wait
+    assert out[:3] == ["GAVE", "UP", "True"], out
+    wall, cpu = float(out[3]), float(out[4])
+    assert wall < 0.2 + 0.2   # discovery starts a libusb thread the first time
+    assert cpu < 0.15         # no busy wait
