@@ -133,3 +133,51 @@ def test_the_interlock_refuses_until_cleared():
         lock.check()
     lock.clear()
     lock.check()
+
+
+# -- the rig's outcome: labelled by the operator (or by the protocol for unattended runs) --------------------
+def _phases(judge, codes, dt=0.002):
+    verdict = None
+    for k, code in enumerate(codes):
+        verdict = judge.update(k * dt, {}, {"phase": float(code)})
+        if verdict is not None:
+            return k, verdict
+    return None, verdict
+
+
+def test_operator_label_asks_once_the_arm_has_held_and_records_the_note():
+    from scooplab.outcome import OperatorLabel
+
+    asked = []
+
+    def ask(t):
+        asked.append(t)
+        return "success", f"labelled success by the operator at t = {t:.3f} s: card in the pinch"
+
+    judge = OperatorLabel({"hold_s": 0.2, "max_time_s": 10.0, "label": "ask"}, ask=ask)
+    k, verdict = _phases(judge, [1] * 100 + [3] * 100 + [4] * 200)
+    assert verdict[0] == "success" and verdict[1].endswith(": card in the pinch")
+    assert len(asked) == 1 and asked[0] == pytest.approx(0.4 + 0.2, abs=0.0021)  # hold from 0.4 s, asked 0.2 s on
+
+
+def test_operator_label_does_not_ask_about_a_controller_abort_and_unattended_runs_take_the_protocols_label():
+    from scooplab.outcome import OperatorLabel
+
+    def never(t):
+        raise AssertionError("the operator must not be asked")
+
+    judge = OperatorLabel({"hold_s": 0.2, "max_time_s": 10.0, "label": "ask"}, ask=never)
+    assert _phases(judge, [1] * 10 + [5])[1][0] == "aborted"
+    judge = OperatorLabel({"hold_s": 0.0, "max_time_s": 10.0, "label": "failure"}, ask=never)
+    assert _phases(judge, [4])[1] == ("failure", "labelled failure by the protocol (unattended run)")
+
+
+def test_the_console_prompt_maps_keys_to_outcomes(monkeypatch):
+    import click
+
+    from scooplab import outcome
+
+    answers = iter(["a", "slipped out on the lift"])
+    monkeypatch.setattr(click, "prompt", lambda *a, **k: next(answers))
+    assert outcome._ask_operator(1.25) == ("aborted", "labelled aborted by the operator at t = 1.250 s: slipped "
+                                                      "out on the lift")
