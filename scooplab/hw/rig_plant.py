@@ -70,6 +70,14 @@ class RigPlant:
         if self._key == key:
             return
         self.close()
+        try:
+            self._open(P)
+        except BaseException:
+            self.close()  # nothing half-open is left behind: no armed board, no emulator process
+            raise
+        self._key = key
+
+    def _open(self, P: dict[str, Any]) -> None:
         from scooplab.hw import rig_config as rc
         from scooplab.hw.hand import RigHand
 
@@ -92,7 +100,6 @@ class RigPlant:
         else:
             self.arm = SimulatedArm((0.0, 0.0, P["start_tcp_z_m"]), v_max=cfg.limits.arm_speed_max_m_s,
                                     a_max=cfg.limits.arm_acc_max_m_s2)
-        self._key = key
 
     def _start_emulator(self) -> list[str]:
         """`scooplab hw emulate --boards 2` in its own process (its own interpreter: no GIL shared with this
