@@ -21,7 +21,7 @@ layer goes on to the next board. (The ASCII link instead resynchronises: a seria
 driver call cannot.) A lost device raises :class:`UsbUnavailable` and is refused from then on too.
 
 Exceptions, as over ASCII: ``OdriveTimeout`` (a ``HardwareTimeout``), :class:`~scooplab.hw.odrive_ascii.VerifyError`,
-:class:`~scooplab.hw.odrive_ascii.AxisFault`, :class:`~scooplab.hw.ascii_protocol.DeviceReplyError` with the reply
+:class:`~scooplab.hw.odrive_axis_common.AxisFault`, :class:`~scooplab.hw.ascii_protocol.DeviceReplyError` with the reply
 the ASCII firmware would give (``invalid property``: no such path, or an object / function; ``not implemented``:
 read-only, or a value the property cannot hold), :class:`~scooplab.hw.ascii_protocol.AsciiProtocolError` for a value
 of the wrong kind (``read_int`` of a float), ``ValueError`` for a malformed path or a non-finite value (before
@@ -51,7 +51,7 @@ from scooplab.hw import odrive_enums as E
 from scooplab.hw.ascii_link import OdriveTimeout
 from scooplab.hw.ascii_protocol import AsciiProtocolError, DeviceReplyError
 from scooplab.hw.deadline import Deadline, HardwareError, HardwareTimeout
-from scooplab.hw.odrive_ascii import AxisErrors, AxisFault, VerifyError
+from scooplab.hw.odrive_axis_common import _ERROR_PATHS, AxisErrors, AxisFault, AxisSetup, VerifyError
 
 __all__ = ["AxisErrors", "AxisFault", "OdriveTimeout", "OdriveUsb", "UsbAxis", "UsbUnavailable", "VerifyError"]
 
@@ -59,7 +59,6 @@ INSTALL_HINT = "pip install -e '.[rig]' (and libusb-1.0)"
 MIN_CHECK_S = 0.005                  # no state check started with less left (a USB FS exchange takes ~1 ms)
 ODRIVE_PACKAGE_SERIES = "0.5."       # fw 0.5.x boards need the 0.5 tools (pyproject pins odrive>=0.5,<0.6)
 
-_ERROR_PATHS = ("error", "motor.error", "encoder.error", "controller.error")
 _VALUE_TYPES = (bool, int, float)
 _CODEC_ERRORS = (TypeError, ValueError, OverflowError, struct.error)   # libfibre's StructCodec.serialize
 _READ_ONLY_TEXT = "cannot be written to"                               # libfibre's RemoteAttribute.__set__
@@ -391,7 +390,7 @@ class OdriveUsb:
         getattr(parent, leaf)()
 
 
-class UsbAxis:
+class UsbAxis(AxisSetup):
     """One axis of an :class:`OdriveUsb` board (``axis0`` / ``axis1``). Units: turns, turns/s, Nm, rad/s."""
 
     def __init__(self, board: OdriveUsb, index: int):
@@ -436,58 +435,6 @@ class UsbAxis:
     def feed_watchdog(self) -> None:
         """``watchdog_feed()``: feed the watchdog without touching the set points."""
         self.board._run(f"watchdog_feed axis{self.index}", lambda: self.board._call(self.path("watchdog_feed")))
-
-    # --- configuration (verified) -----------------------------------------------------------------------
-    def set_gains(self, pos_gain: float | None = None, vel_gain: float | None = None,
-                  vel_integrator_gain: float | None = None) -> None:
-        """Controller gains, each written and read back: pos_gain (turn/s)/turn, vel_gain Nm/(turn/s),
-        vel_integrator_gain Nm/turn."""
-        for name, value in (("pos_gain", pos_gain), ("vel_gain", vel_gain),
-                            ("vel_integrator_gain", vel_integrator_gain)):
-            if value is not None:
-                self.board.write_verified(self.path(f"controller.config.{name}"), float(value))
-
-    def set_input_filter_bandwidth(self, bandwidth_rad_s: float) -> None:
-        self.board.write_verified(self.path("controller.config.input_filter_bandwidth"), float(bandwidth_rad_s))
-
-    def set_input_mode(self, mode: int) -> None:
-        """``controller.config.input_mode`` (1 PASSTHROUGH, 3 POS_FILTER), verified."""
-        self.board.write_verified(self.path("controller.config.input_mode"), int(mode))
-
-    def enable_watchdog(self, timeout_s: float) -> None:
-        """Watchdog on with ``timeout_s``: timeout written, fed, then enabled (each verified). Feeding before
-        enabling matters: the counter holds the reload of the *last* feed, so enabling after a bare timeout
-        write would expire at once."""
-        self.board.write_verified(self.path("config.watchdog_timeout"), float(timeout_s))
-        self.feed_watchdog()
-        self.board.write_verified(self.path("config.enable_watchdog"), True)
-        self.feed_watchdog()
-
-    def disable_watchdog(self) -> None:
-        self.board.write_verified(self.path("config.enable_watchdog"), False)
-
-    # --- state and errors -------------------------------------------------------------------------------
-    def current_state(self) -> int:
-        return self.board.read_int(self.path("current_state"))
-
-    def request_state(self, state: int, *, timeout_s: float = 0.5, poll_s: float = 0.005) -> None:
-        """Write ``requested_state`` and wait until ``current_state`` reports it.
-
-        Raises:
-            AxisFault: the axis reports errors (an axis with errors stays IDLE), or is not there by the timeout.
-            OdriveTimeout: the board stopped answering.
-        """
-        self.board.write(self.path("requested_state"), int(state))
-        deadline = time.monotonic() + timeout_s
-        while True:
-            now_state = self.current_state()
-            if now_state == state:
-                return
-            errors = self.errors()   # an axis with errors never arms: no point waiting
-            if errors.any or time.monotonic() >= deadline:
-                raise AxisFault(f"{self.board.port} axis{self.index}: {E.AXIS_STATES.get(now_state, now_state)}, not "
-                                f"{E.AXIS_STATES.get(state, state)} as requested ({errors.describe()})", errors)
-            time.sleep(poll_s)
 
     def errors(self) -> AxisErrors:
         """The four error words, under one deadline."""
