@@ -24,6 +24,7 @@ from scooplab.hw.odrive_ascii import (
     SerialUnavailable,
     VerifyError,
 )
+from tests.hw_helpers import arm, wait_for
 
 DEADLINE_S = 0.05
 SLACK_S = 0.05
@@ -44,22 +45,6 @@ def emu():
 def board(emu):
     with OdriveAscii(emu.paths[0], timeout_s=DEADLINE_S) as b:
         yield b
-
-
-def arm(axis, bandwidth=20.0):
-    axis.set_input_mode(E.INPUT_MODE_POS_FILTER)
-    axis.set_gains(vel_gain=1.0)
-    axis.set_input_filter_bandwidth(bandwidth)
-    axis.request_state(E.AXIS_STATE_CLOSED_LOOP_CONTROL)
-
-
-def wait_for(predicate, timeout_s):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(0.005)
-    return predicate()
 
 
 def test_reads_writes_and_verified_writes(emu, board):

@@ -35,6 +35,7 @@ from scooplab.hw.deadline import HardwareError, HardwareTimeout
 from scooplab.hw.odrive_ascii import AsciiAxis, AxisErrors, AxisFault, OdriveAscii, OdriveTimeout, VerifyError
 from scooplab.hw.odrive_usb import OdriveUsb, UsbAxis, UsbUnavailable
 from scooplab.hw.safety import emergency_stop
+from tests.hw_helpers import arm, wait_for
 
 DEADLINE_S = 0.05
 SLACK_S = 0.05
@@ -332,22 +333,6 @@ def fakes():
 @pytest.fixture
 def fb(fakes):
     return fakes()
-
-
-def arm(axis, bandwidth=20.0):
-    axis.set_input_mode(E.INPUT_MODE_POS_FILTER)
-    axis.set_gains(vel_gain=1.0)
-    axis.set_input_filter_bandwidth(bandwidth)
-    axis.request_state(E.AXIS_STATE_CLOSED_LOOP_CONTROL)
-
-
-def wait_for(predicate, timeout_s):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(0.005)
-    return predicate()
 
 
 # --- the API is the ASCII one ----------------------------------------------------------------------------------
