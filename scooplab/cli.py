@@ -163,11 +163,15 @@ def hw():
 @click.option("--boards", type=click.IntRange(1, 8), default=2, show_default=True, help="Boards to serve.")
 @click.option("--fw", "fw", type=click.Choice(["0.5.1", "0.5.2", "0.5.6"]), default="0.5.1", show_default=True,
               help="Firmware to emulate (reply formats).")
-def emulate(boards, fw):
+@click.option("--world", is_flag=True,
+              help="Back the two boards with paper A's PyBullet hand and object, and serve the arm and the "
+                   "scene's ground truth on one more pty (printed last).")
+def emulate(boards, fw, world):
     """Serve emulated ODrive boards (ASCII protocol) on pseudo-terminals until stopped.
 
     Prints each board's device path, one per line, then serves (each axis: the simulation's ODrive 0.5
-    model on a free rotor) until Ctrl-C, SIGTERM or the end of stdin.
+    model on a free rotor, or with --world the motors of the simulated hand) until Ctrl-C, SIGTERM or the
+    end of stdin.
 
     \b
     Example:
@@ -175,9 +179,12 @@ def emulate(boards, fw):
     """
     from scooplab.hw.emulator import serve
 
-    serve(boards, tuple(int(x) for x in fw.split(".")))
+    if world and boards != 2:
+        _fail("--world: the hand has two boards (--boards 2)")
+    serve(boards, tuple(int(x) for x in fw.split(".")), world=world)
 
 
+      scooplab hw emulate --world        # L board, R board, then the world link
 @hw.command()
 @click.argument("ports", nargs=-1)
 @click.option("--rig", type=click.Path(path_type=Path), default=None, help="Take the ports from a rig file.")

@@ -63,11 +63,12 @@ class HeldAtLiftEnd:
 
     Uses truth fields obj_pinched and obj_between (0/1: touching both digits off the table, or lying
     between them), obj_table (0/1), broken (0/1, latched by the plant's windowed force check) and the
-    command field phase (the slam controllers' codes: HOLD = 4, ABORTED = 5).
+    command field phase (the slam controllers' codes: HOLD = 4, ABORTED = 5). On the rig these exist only in
+    an emulated world (``world = true``, `scooplab.hw.emulated_world`); without them the trial is an error.
     """
 
     name = "held_at_lift_end"
-    SCENES = ("ddh_scoop",)
+    SCENES = ("ddh_scoop", "ddh_rig")
     HOLD, ABORTED = 4, 5  # scooplab.controllers.scooping.ScoopPhase (direct_pinch uses the same codes)
     PARAMS: dict[str, Param] = {
         "hold_s": Param(0.2, "time the lifted object must stay held, s (the paper: held at the end of the "
@@ -81,6 +82,9 @@ class HeldAtLiftEnd:
         self.t_hold: float | None = None
 
     def update(self, t: float, truth: dict[str, float], cmd: dict[str, float]) -> tuple[str, str] | None:
+        if "broken" not in truth:
+            return "error", ("no ground truth of the object to judge: on the rig use criterion operator_label, or "
+                             "world = true with an emulated rig")
         if truth["broken"] > 0.5:
             return "failure", f"object broken at t = {t:.3f} s"
         phase = int(cmd["phase"])

@@ -34,7 +34,7 @@ def _emulator_pids() -> list[int]:
 
 
 @pytest.mark.slow
-def test_the_emulated_rig_protocol_runs_end_to_end(tmp_path):
+def test_the_emulated_rig_protocol_scoops_a_simulated_object_end_to_end(tmp_path):
     import scooplab
     from scooplab.cli import embedded_protocol
     from scooplab.log.mcap_io import read_trial
@@ -45,20 +45,26 @@ def test_the_emulated_rig_protocol_runs_end_to_end(tmp_path):
 
     protocol = load(embedded_protocol("scooping/rig-emulated.toml"))
     result = pool.run(protocol, tmp_path / "run", workers=2, rerun="all")  # a rig runs one trial at a time
-    assert result.counts == {"aborted": 2}
     assert _emulator_pids() == []  # started and stopped by the run itself
     df = scooplab.load_trials(tmp_path / "run")
-    assert set(df["reason"].str.contains("aborted")) == {True}
-    print("loop_hz", df["loop_hz_mean"].tolist())
-    # the control loop over the emulated serial links: 500 Hz on an idle machine (its target); inside the full
-    # suite 370-480 Hz (the first trial shares the cores with the emulator's start-up); the report prints it
-    assert (df["loop_hz_mean"] > 250).all()
+    print("outcomes", result.counts, "loop_hz", df["loop_hz_mean"].tolist(), df["reason"].tolist())
+    # every trial ran to a judged end through the ASCII links (no error, no abort) and the world's Go stone was
+    # scooped: the simulated Go stone scoop succeeds 27/30 at 4 kHz; this world runs at 2 kHz in real time
+    assert set(df["outcome"]) <= {"success", "failure"}
+    assert (df["outcome"] == "success").sum() >= 1
+    # the control loop over the emulated serial links with the PyBullet world behind them: 410-430 Hz on an
+    # otherwise idle machine (the world's contacts cost a core of their own); the report prints it
+    assert (df["loop_hz_mean"] > 200).all()
     for path in df["path"]:
         verdicts = {v.check: v for v in replay(path, resim=True)}
         assert verdicts["controller"].ok and verdicts["rejudge"].ok and verdicts["resim"].skipped
-        assert {"obs", "cmd", "truth"} <= set(read_trial(path).channels)
+        log = read_trial(path)
+        assert {"obs", "cmd", "truth", "truth_poses"} <= set(log.channels)
+        assert {"obj.z", "obj_pinched", "world_lag_s", "loop_dt_s", "vbus_L_v"} <= set(log.channels["truth"].fields)
+    success = df[df["outcome"] == "success"]
+    assert success["object_pinched.t"].notna().all()
     text = build(tmp_path / "run")
-    assert "Rig control loop over 2 trials" in text and "Trials not in Table I: 2" in text
+    assert "Rig control loop over 3 trials" in text and "Trials not in Table I: none" in text
 
 
 @pytest.fixture

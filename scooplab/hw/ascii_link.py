@@ -82,6 +82,7 @@ class AsciiLink:
             raise SerialUnavailable(f"{port}: cannot open: {e}") from None
         self._rx = bytearray()
         self._stale = False
+        self._open = False  # between begin() and finish()
         self._silent = 0       # silent commands sent since the board was last known to have caught up
         self._silent_recent: collections.deque[str] = collections.deque(maxlen=4)  # for messages
         self._silent_errors: list[str] = []
@@ -108,13 +109,27 @@ class AsciiLink:
             AsciiProtocolError: a malformed reply.
             SerialUnavailable: the port failed.
         """
+        return self.finish(self.begin(commands, silent_first=silent_first, timeout_s=timeout_s))
+
+    def begin(self, commands: list[str], *, silent_first: tuple[str, ...] = (),
+              timeout_s: float | None = None) -> tuple[list[str], float, float]:
+        """The sending half of :meth:`exchange`; :meth:`finish` takes the replies. Between the two the caller may
+        talk to other devices, so requests to several boards are answered in parallel (one round trip, not
+        one per board). Nothing else may use this link in between."""
         start = time.monotonic()
         deadline = start + (self.timeout_s if timeout_s is None else timeout_s)
-        if self._stale:
+        if self._stale or self._open:  # an exchange abandoned between begin and finish: its replies may come
             self._resync(deadline, start)
         self._take_early_lines()
         self._write(silent_first + tuple(commands), deadline)
         self._note_silent(silent_first)
+        self._open = True
+        return list(commands), deadline, start
+
+    def finish(self, pending: tuple[list[str], float, float]) -> list[str]:
+        """The receiving half of :meth:`exchange`: the reply text of each command :meth:`begin` sent."""
+        commands, deadline, start = pending
+        self._open = False
         replies: list[str] = []
         try:
             for c in commands:
@@ -247,6 +262,6 @@ class AsciiLink:
             if self._rx:
                 self._rx.clear()
                 quiet_since = time.monotonic()
-        self._stale = False
+        self._stale = self._open = False
         self._caught_up()
         self._silent_errors.clear()

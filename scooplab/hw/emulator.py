@@ -8,6 +8,11 @@ every ``tick_s`` so that watchdogs expire without traffic. So state changes land
 act from the step after they arrive, and the physics thread wakes only every few milliseconds. One lock covers
 all boards, since one plant may couple them (a hand's fingers, the PyBullet scene).
 
+An expensive plant (the PyBullet world: ~0.2 ms a step) runs *eager* instead: the physics thread takes one
+step at a time as the clock passes it, releasing the lock in between, and a line is answered from the state of
+the last step (at most one step old, as a board answers from its last 8 kHz tick) without catching up first.
+Otherwise a reply would wait for the physics of all the time since the previous line.
+
 Usage::
 
     with OdriveEmulator(n_boards=2) as emu:
@@ -16,6 +21,10 @@ Usage::
 
 If the host falls behind by more than ``max_lag_s`` (a stalled machine), the missed time is skipped, not
 replayed, and counted in :attr:`OdriveEmulator.skipped_s`.
+
+With a world (:class:`~scooplab.hw.emulated_world.WorldPlant`, ``scooplab hw emulate --world``) the boards drive
+paper A's PyBullet scene, and one more pty, :attr:`OdriveEmulator.world_path`, serves the world link (the arm
+and the scene's ground truth, :mod:`scooplab.hw.emulated_world`), under the same lock and clock.
 """
 
 from __future__ import annotations
@@ -29,8 +38,9 @@ import tty
 
 from scooplab.hw import odrive_enums as E
 from scooplab.hw.ascii_firmware import LineAssembler, execute_line
-from scooplab.hw.emulated_board import EmulatedBoards
+from scooplab.hw.emulated_board import BoardFaults, EmulatedBoards
 from scooplab.hw.emulated_plant import Plant
+from scooplab.hw.emulated_world import WorldLines, execute_world_line
 from scooplab.robots.odrive_axis import AxisConfig
 
 WRITE_STALL_S = 1.0  # a reply the client does not take within this is dropped (a full USB CDC buffer)
@@ -49,24 +59,37 @@ class OdriveEmulator:
         encoder_model: "pll" (the board's estimator) or "exact".
         tick_s: how often the physics thread catches up with the clock, s.
         max_lag_s: the largest backlog replayed at once, s.
+        world: the scene behind the boards and the world link (its ``dt_s`` is then the physics step); the
+            plant, if none is given.
+        eager: step the physics one step at a time as the clock passes (default: with a world), not on demand.
     """
 
     def __init__(self, n_boards: int = 2, *, plant: Plant | None = None, dt_s: float = 1e-3,
                  config: AxisConfig | None = None, fw_version: tuple[int, int, int] = (0, 5, 1),
-                 encoder_model: str = "pll", tick_s: float = 0.005, max_lag_s: float = 0.25):
-        self.hw = EmulatedBoards(n_boards, plant, dt_s, config, fw_version, encoder_model)
+                 encoder_model: str = "pll", tick_s: float = 0.005, max_lag_s: float = 0.25, world=None,
+                 eager: bool | None = None):
+        self.world = world
+        self.eager = world is not None if eager is None else bool(eager)
+        self.hw = EmulatedBoards(n_boards, plant or world, dt_s, config, fw_version, encoder_model)
         self.boards = self.hw.boards
         self.tick_s, self.max_lag_s = float(tick_s), float(max_lag_s)
         self.lock = threading.RLock()
         self.skipped_s = 0.0
         self.lines_handled = 0
         self.internal_errors: list[str] = []   # model exceptions (a bug, not a board behaviour); tests check it
+        self.report_errors = False             # also print them to stderr (`scooplab hw emulate`)
+        self._waiting = 0                      # link threads waiting for the lock (an eager physics defers)
+        self._waiting_lock = threading.Lock()
         self.paths: list[str] = []
-        self._fds: list[tuple[int, int]] = []   # (master, slave) per board
+        self.world_path = ""
+        self._fds: list[tuple[int, int]] = []   # (master, slave) per board, then the world link's
         self._threads: list[threading.Thread] = []
         self._stop = threading.Event()
         self._wake_r = self._wake_w = -1
         self._t0 = 0.0
+        if world is not None:
+            self._reset_boards(world)
+            world.lag = lambda: (time.monotonic() - self._t0) - self.time_s
 
     # --- lifecycle --------------------------------------------------------------------------------------
     def start(self) -> OdriveEmulator:
@@ -75,15 +98,20 @@ class OdriveEmulator:
             return self
         self._stop.clear()
         self._wake_r, self._wake_w = os.pipe()
-        for _ in self.boards:
+        for _ in range(len(self.boards) + (self.world is not None)):
             master, slave = os.openpty()
             tty.setraw(slave)        # no echo, no CR/LF translation: bytes pass as on a USB CDC port
             os.set_blocking(master, False)
             self._fds.append((master, slave))
             self.paths.append(os.ttyname(slave))
+        if self.world is not None:
+            self.world_path = self.paths.pop()
         self._t0 = time.monotonic()
         self._threads = [threading.Thread(target=self._serve, args=(i,), name=f"odrive-emu-{i}", daemon=True)
                          for i in range(len(self.boards))]
+        if self.world is not None:
+            self._threads.append(threading.Thread(target=self._serve, args=(len(self.boards),), name="world-link",
+                                                  daemon=True))
         self._threads.append(threading.Thread(target=self._physics, name="odrive-emu-physics", daemon=True))
         for t in self._threads:
             t.start()
@@ -102,7 +130,7 @@ class OdriveEmulator:
             os.close(slave)
         os.close(self._wake_r)
         os.close(self._wake_w)
-        self._threads, self._fds, self.paths = [], [], []
+        self._threads, self._fds, self.paths, self.world_path = [], [], [], ""
 
     def __enter__(self) -> OdriveEmulator:
         return self.start()
@@ -157,9 +185,31 @@ class OdriveEmulator:
 
     # --- threads ----------------------------------------------------------------------------------------
     def _physics(self) -> None:
+        if self.eager:
+            return self._physics_eager()
         while not self._stop.wait(self.tick_s):
             with self.lock:
                 self._guarded(self.catch_up)
+
+    def _queue(self, delta: int) -> None:
+        with self._waiting_lock:
+            self._waiting += delta
+
+    def _physics_eager(self) -> None:
+        dt = self.hw.dt_s
+        while not self._stop.is_set():
+            while self._waiting and not self._stop.is_set():
+                time.sleep(5e-5)  # a line is waiting for the lock: let it in (a released lock is not handed over)
+            with self.lock:
+                behind = (time.monotonic() - self._t0) - self.time_s
+                if behind > self.max_lag_s:  # a stalled host: skip, as catch_up does
+                    self.skipped_s += behind - self.max_lag_s
+                    behind = self.max_lag_s
+                if behind >= dt:
+                    self._guarded(self.hw.step, 1)
+                    behind -= dt
+            if behind < dt:
+                self._stop.wait(dt - behind)
 
     def _guarded(self, fn, *args):
         """fn(*args); an exception of the model is recorded and the thread goes on (the board then says nothing)."""
@@ -167,12 +217,43 @@ class OdriveEmulator:
             return fn(*args)
         except Exception as e:  # keep serving; the tests assert internal_errors stays empty
             self.internal_errors.append(f"{type(e).__name__}: {e}")
+            if self.report_errors and len(self.internal_errors) <= 20:
+                import sys
+                import traceback
+
+                traceback.print_exc(file=sys.stderr)
             return b""
 
+    def _reset_boards(self, world) -> None:
+        """After a world reset (lock held): every axis IDLE, its estimator and controller where the motor is;
+        the time the rebuild took is skipped, not replayed (a reset is the emulation's instant re-placement,
+        and replaying it would hold every board's next reply behind tens of milliseconds of physics)."""
+        if self._threads:
+            behind = (time.monotonic() - self._t0) - self.time_s
+            self.skipped_s += max(0.0, behind)
+        pos, _ = world.state()
+        for ax, p in zip(self.hw.axes, pos, strict=True):
+            ax.state = E.AXIS_STATE_IDLE
+            if ax.encoder is not None:
+                ax.encoder.reset(p)
+            ax.pos_estimate, ax.vel_estimate = p, 0.0
+            ax.ctrl.reset(p)
+
     def _serve(self, index: int) -> None:
-        board = self.boards[index]
+        if index == len(self.boards):  # the world link: no faults to emulate
+
+            def handle(line: bytes) -> bytes:
+                return execute_world_line(self.world, line, self._reset_boards)
+
+            board, lines = None, WorldLines()
+        else:
+            board, lines = self.boards[index], LineAssembler()
+
+            def handle(line: bytes) -> bytes:
+                return execute_line(board, line)
+
+        faults = board.faults if board is not None else BoardFaults()
         master = self._fds[index][0]
-        lines = LineAssembler()
         pending: collections.deque[tuple[float, bytes]] = collections.deque()  # (due time, line)
         while not self._stop.is_set():
             wait = max(0.0, pending[0][0] - time.monotonic()) if pending else None
@@ -185,16 +266,19 @@ class OdriveEmulator:
                 except OSError:      # EIO: no slave side open any more
                     data = b""
                     self._stop.wait(0.01)
-                if data and not board.faults.silent:
-                    due = time.monotonic() + board.faults.reply_delay_s
+                if data and not faults.silent:
+                    due = time.monotonic() + faults.reply_delay_s
                     pending.extend((due, line) for line in lines.feed(data))
             while pending and pending[0][0] <= time.monotonic():
                 line = pending.popleft()[1]
+                self._queue(+1)
                 with self.lock:
-                    if board.faults.silent:
+                    self._queue(-1)
+                    if faults.silent:
                         continue
-                    self._guarded(self.catch_up)
-                    reply = self._guarded(execute_line, board, line)
+                    if not self.eager:
+                        self._guarded(self.catch_up)
+                    reply = self._guarded(handle, line)
                     self.lines_handled += 1
                 if reply:
                     self._write(master, reply)
@@ -213,10 +297,11 @@ class OdriveEmulator:
                 return
 
 
-def serve(n_boards: int = 2, fw_version: tuple[int, int, int] = (0, 5, 1), out=None) -> None:
+def serve(n_boards: int = 2, fw_version: tuple[int, int, int] = (0, 5, 1), out=None, world: bool = False,
+          world_dt_s: float | None = None) -> None:
     """`scooplab hw emulate`: start the boards, print each device path on its own line (flushed) before
-    anything else, then serve until SIGTERM / SIGINT or until stdin closes (a parent that dies takes the
-    emulator with it)."""
+    anything else (with ``world``: the world link's path last), then serve until SIGTERM / SIGINT or until
+    stdin closes (a parent that dies takes the emulator with it)."""
     import signal
     import sys
 
@@ -224,8 +309,17 @@ def serve(n_boards: int = 2, fw_version: tuple[int, int, int] = (0, 5, 1), out=N
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
-    with OdriveEmulator(n_boards=n_boards, fw_version=fw_version) as emu:
-        for path in emu.paths:
+    scene = None
+    if world:
+        from scooplab.hw.emulated_world import WORLD_DT_S, WorldPlant
+
+        scene = WorldPlant(world_dt_s or WORLD_DT_S)
+        # the physics thread and the link threads share this interpreter: a thread woken by a line gets the GIL
+        # within 0.2 ms, not Python's default 5 ms
+        sys.setswitchinterval(2e-4)
+    with OdriveEmulator(n_boards=n_boards, fw_version=fw_version, world=scene) as emu:
+        emu.report_errors = True
+        for path in emu.paths + ([emu.world_path] if world else []):
             print(path, file=out, flush=True)
 
         def watch_stdin() -> None:

@@ -55,9 +55,20 @@ class RigHand:
     # --- state ----------------------------------------------------------------------------------------------
     def read(self) -> dict[str, tuple[float, float]]:
         """Every axis's (position, velocity) in reference turns and turns/s: one round trip per board."""
+        return self.read_finish(self.read_begin())
+
+    def read_begin(self):
+        """Send every board's feedback request (boards that can split a request, the ASCII ones: all before any
+        reply is read, so the boards answer in parallel); :meth:`read_finish` takes the replies."""
+        return {side: board.feedback_begin() if hasattr(board, "feedback_begin") else None
+                for side, board in self.boards.items()}
+
+    def read_finish(self, pending) -> dict[str, tuple[float, float]]:
         out = {}
         for side, names in BOARD_AXES.items():
-            for name, (pos, vel) in zip(names, self.boards[side].feedback(), strict=True):
+            board = self.boards[side]
+            replies = board.feedback() if pending[side] is None else board.feedback_finish(pending[side])
+            for name, (pos, vel) in zip(names, replies, strict=True):
                 # d(reference turns)/d(raw turns) = dir_rig / dir_ref = dir_rig * dir_ref (both +-1)
                 sign = self.cfg.calibration[name].dir * ddh.MOTOR_DIR[name]
                 out[name] = (self.cfg.to_reference(name, pos), vel * sign)

@@ -129,9 +129,15 @@ class OdriveAscii:
 
     def feedback(self, axes: tuple[int, ...] = (0, 1), *, timeout_s: float | None = None) -> list[tuple[float, float]]:
         """``f`` of each axis, pipelined in one round trip: ``[(pos turns, vel turns/s), ...]``."""
-        cmds = [ap.cmd_feedback(a) for a in axes]
-        texts = self.link.exchange(cmds, timeout_s=timeout_s)
-        return [ap.parse_feedback(t, c) for t, c in zip(texts, cmds, strict=True)]
+        return self.feedback_finish(self.feedback_begin(axes, timeout_s=timeout_s))
+
+    def feedback_begin(self, axes: tuple[int, ...] = (0, 1), *, timeout_s: float | None = None):
+        """Send :meth:`feedback`'s requests; :meth:`feedback_finish` reads them (another board's meanwhile)."""
+        return self.link.begin([ap.cmd_feedback(a) for a in axes], timeout_s=timeout_s)
+
+    def feedback_finish(self, pending) -> list[tuple[float, float]]:
+        texts = self.link.finish(pending)
+        return [ap.parse_feedback(t, c) for t, c in zip(texts, pending[0], strict=True)]
 
 
 class AsciiAxis(AxisSetup):

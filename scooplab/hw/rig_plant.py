@@ -16,6 +16,15 @@ next trial is refused until `clear_interlock`) and raises `HardwareError`, which
 Emulated (`emulate = true`): the plant starts `scooplab hw emulate` itself, in its own process (two boards on
 ptys, each axis the simulation's ODrive model on a free rotor), and a `SimulatedArm`, so a rig protocol runs
 with plain `scooplab run` through the real adapter code over real serial links, and stops it at the end.
+
+With `world = true` as well, the emulator's boards drive paper A's PyBullet scene (`scooplab hw emulate
+--world`, :mod:`scooplab.hw.emulated_world`): the arm is the scene's carriage (`WorldArm`, over the world
+link), each trial's scene parameters (object, placement noise, ...: `WORLD_PARAMS`) rebuild the scene at its
+reset, and the log gains the world's ground truth (the simulation's truth fields, read every tick), its
+bodies and poses (the 3D view) and its events (`object_pinched`, `object_broken`, `arm_watchdog`, logged in
+the tick they are seen, with `t` on the rig's clock), and `world_lag_s`: how far the emulated physics was
+behind the wall clock. Such a trial can be judged by the simulation's criterion (`held_at_lift_end`), and the report and
+replay treat it as they treat a simulated one.
 """
 
 from __future__ import annotations
@@ -30,9 +39,10 @@ import numpy as np
 from scooplab.hw import odrive_enums as E
 from scooplab.hw.arm import SimulatedArm
 from scooplab.hw.deadline import HardwareError
+from scooplab.hw.emulated_world import world_params
 from scooplab.hw.safety import Interlock, StopRecord, check_command, emergency_stop
 from scooplab.params import Param
-from scooplab.sim.ddh_scoop import OBS_FIELDS
+from scooplab.sim.ddh_scoop import OBS_FIELDS, SHARED_DEFAULTS
 
 AXES = ("L0", "L1", "R0", "R1")
 TRUTH_FIELDS = ("loop_dt_s", "loop_late_s", "axis_errors", "arm_kicks", "vbus_L_v", "vbus_R_v", "L0.iq_a", "L1.iq_a",
@@ -47,7 +57,17 @@ PARAMS: dict[str, Param] = {
                            "the operator left it): hss_domino_fast's 150 mm x sin 60 deg + 0.24 m", lo=0.0, hi=2.0),
     "stop_acc_m_s2": Param(5.0, "deceleration of the arm's emergency stop, m/s^2 (the scripts' stopl(5))", lo=0.1,
                            hi=25.0),
+    "emulated_call_timeout_s": Param(0.02, "deadline of every board and world call of an emulated rig, s (a real "
+                                     "rig's is its rig file's timing.call_timeout_s; the same 20 ms default)",
+                                     lo=0.001, hi=5.0),
+    "world": Param(False, "with emulate = true: the boards drive paper A's PyBullet hand and object, the arm is "
+                   "the scene's carriage, and the log carries the scene's ground truth"),
 }
+# the emulated world's scene parameters (its hand, object, placement; not the boards' own): only with world
+WORLD_PARAMS = {k: Param(v.default, "emulated world (world = true) only: " + v.doc, lo=v.lo, hi=v.hi,
+                         choices=v.choices) for k, v in world_params().items() if k not in PARAMS}
+PARAMS.update(WORLD_PARAMS)
+WORLD_KEYS = frozenset(WORLD_PARAMS) | frozenset(SHARED_DEFAULTS)
 
 
 class RigPlant:
@@ -60,13 +80,15 @@ class RigPlant:
         self.dt = float(physics.control_timestep_s)
         self.interlock = Interlock()
         self.events: list[tuple[str, dict[str, Any]]] = []
-        self.hand = self.arm = self.emulator = None
+        self.hand = self.arm = self.emulator = self.world = None
+        self.truth_fields = TRUTH_FIELDS
+        self._bodies: list = []
         self._key: tuple | None = None
         self.stops: list[StopRecord] = []
 
     # -- connection (kept across trials) -----------------------------------------------------------------
     def _connect(self, P: dict[str, Any]) -> None:
-        key = (P["rig"], bool(P["emulate"]))
+        key = (P["rig"], bool(P["emulate"]), bool(P["world"]), P["emulated_call_timeout_s"])
         if self._key == key:
             return
         self.close()
@@ -81,18 +103,26 @@ class RigPlant:
         from scooplab.hw import rig_config as rc
         from scooplab.hw.hand import RigHand
 
+        if P["world"] and not P["emulate"]:
+            raise HardwareError("rig: world = true needs emulate = true (a real rig has its own world)")
         if P["emulate"]:
             if P["rig"]:
                 raise HardwareError("rig: give either a rig file or emulate = true, not both")
-            paths = self._start_emulator()
-            cfg = rc.loads(f'[boards]\nL = "{paths[0]}"\nR = "{paths[1]}"\n', "<emulated rig>")
+            paths = self._start_emulator(P["world"])
+            cfg = rc.loads(f'[boards]\nL = "{paths[0]}"\nR = "{paths[1]}"\n'
+                           f'[timing]\ncall_timeout_s = {P["emulated_call_timeout_s"]!r}\n', "<emulated rig>")
         else:
             if not P["rig"]:
                 raise HardwareError("rig: no rig file given (parameter `rig`) and emulate is false")
             cfg = rc.load(P["rig"])
         self.cfg = cfg
         self.hand = RigHand.open(cfg)
-        if cfg.arm_host:
+        if P["world"]:
+            from scooplab.hw.world_link import WorldArm, WorldLink
+
+            self.world = WorldLink(paths[2], timeout_s=cfg.call_timeout_s)
+            self.arm = WorldArm(self.world, v_max=cfg.limits.arm_speed_max_m_s, a_max=cfg.limits.arm_acc_max_m_s2)
+        elif cfg.arm_host:
             from scooplab.hw.arm import URArm
 
             self.arm = URArm(cfg.arm_host, v_max=cfg.limits.arm_speed_max_m_s, a_max=cfg.limits.arm_acc_max_m_s2,
@@ -101,10 +131,10 @@ class RigPlant:
             self.arm = SimulatedArm((0.0, 0.0, P["start_tcp_z_m"]), v_max=cfg.limits.arm_speed_max_m_s,
                                     a_max=cfg.limits.arm_acc_max_m_s2)
 
-    def _start_emulator(self) -> list[str]:
-        """`scooplab hw emulate --boards 2` in its own process (its own interpreter: no GIL shared with this
-        control loop, as a real board's firmware shares none); its first two lines are the device paths. Its
-        stdin is our pipe: if this process dies, the emulator sees EOF and stops."""
+    def _start_emulator(self, world: bool) -> list[str]:
+        """`scooplab hw emulate --boards 2 [--world]` in its own process (its own interpreter: no GIL shared with
+        this control loop, as a real board's firmware shares none); its first lines are the device paths (and
+        the world link's). Its stdin is our pipe: if this process dies, the emulator sees EOF and stops."""
         import select
         import subprocess
         import sys
@@ -113,11 +143,12 @@ class RigPlant:
         # its stderr to a file of its own: read back if it fails, and never a pipe or a terminal that could
         # slow it (under pytest's capture, an inherited stderr cut the control loop from 500 to ~380 Hz)
         self._emu_err = tempfile.TemporaryFile()  # noqa: SIM115 - lives as long as the emulator
-        self.emulator = proc = subprocess.Popen([sys.executable, "-m", "scooplab", "hw", "emulate", "--boards", "2"],
-                                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._emu_err)
-        fd, data = proc.stdout.fileno(), b""
+        cmd = [sys.executable, "-m", "scooplab", "hw", "emulate", "--boards", "2"] + (["--world"] if world else [])
+        self.emulator = proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                                stderr=self._emu_err)
+        fd, data, n_paths = proc.stdout.fileno(), b"", 3 if world else 2
         deadline = time.monotonic() + 30.0
-        while data.count(b"\n") < 2:  # raw reads: a buffered readline would hide the second line from select
+        while data.count(b"\n") < n_paths:  # raw reads: a buffered readline would hide the second line from select
             ready, _, _ = select.select([fd], [], [], max(0.0, deadline - time.monotonic()))
             chunk = os.read(fd, 4096) if ready else b""
             if not chunk:
@@ -127,7 +158,7 @@ class RigPlant:
                 raise HardwareError("rig: the emulator did not print its device paths within 30 s"
                                     + (f" ({tail[-1]})" if tail else ""))
             data += chunk
-        return data.decode().split()[:2]
+        return data.decode().split()[:n_paths]
 
     def _stop_emulator(self) -> None:
         proc, self.emulator = self.emulator, None
@@ -152,6 +183,9 @@ class RigPlant:
         for board in self.hand.disarmables():  # the previous trial left the hand armed (or its watchdog fired)
             self._guard(board.disarm)
         self.events = []
+        self._world_dt = 0.0
+        if self.world is not None:  # a fresh scene for this trial; the boards' estimators follow (emulator side)
+            self._guard(self._reset_world, params)
         if isinstance(self.arm, SimulatedArm):  # the simulated arm starts each trial at rest at its start pose
             self.arm.profile = type(self.arm.profile)(self.arm.v_max, self.arm.a_max, (0.0, 0.0, P["start_tcp_z_m"]))
         self._armed = False
@@ -183,14 +217,21 @@ class RigPlant:
         self._guard(self._read)
 
     def truth(self) -> dict[str, float]:
-        return {"loop_dt_s": self._loop_dt, "loop_late_s": self._late, "axis_errors": float(self._axis_errors),
-                "arm_kicks": float(getattr(self.arm, "kicks", 0)), **self._slow}
+        out = {"loop_dt_s": self._loop_dt, "loop_late_s": self._late, "axis_errors": float(self._axis_errors),
+               "arm_kicks": float(getattr(self.arm, "kicks", 0)), **self._slow}
+        if self.world is not None:
+            out.update(self._world_truth)
+        return out
 
     def bodies(self) -> list:
-        return []
+        return self._bodies
 
     def poses(self) -> list[float]:
-        return []
+        if self.world is None:
+            return []
+        out: list[float] = []
+        self._guard(lambda: out.extend(self.world.poses()))
+        return out
 
     def diverged(self) -> str | None:
         return None
@@ -202,8 +243,10 @@ class RigPlant:
             self.hand.close()
         if self.arm is not None:
             self.arm.close()
+        if self.world is not None:
+            self.world.close()
         self._stop_emulator()
-        self.hand = self.arm = None
+        self.hand = self.arm = self.world = None
         self._key = None
 
     def clear_interlock(self) -> None:
@@ -215,13 +258,37 @@ class RigPlant:
         self.interlock.clear()
 
     # -- internals ---------------------------------------------------------------------------------------
+    def _reset_world(self, params: dict[str, Any]) -> None:
+        from scooplab.log.trial_log import Body
+
+        scene = {k: v for k, v in params.items() if k in WORLD_KEYS}
+        self._bodies = [Body(name, shape, tuple(size), tuple(rgba))
+                        for name, shape, size, rgba in self.world.reset(scene)]
+        rig_fields = set(TRUTH_FIELDS)
+        self._world_fields = [f for f in self.world.truth_fields if f not in rig_fields]  # axis_errors: the rig's
+        self.truth_fields = TRUTH_FIELDS + tuple(self._world_fields)
+        self._world_truth = dict.fromkeys(self._world_fields, math.nan)
+
+    def _read_world(self, rig_t: float, truth: dict[str, float], n_events: int) -> None:
+        """The world's truth every tick; its events in the tick they are seen, their times moved to the rig's
+        clock (the world's own stamp kept as world_t)."""
+        self._world_dt = truth["world_t"] - rig_t
+        self._world_truth = {f: truth[f] for f in self._world_fields}
+        if n_events:
+            for kind, detail in self.world.events():
+                if isinstance(detail.get("t"), float):
+                    detail = {**detail, "t": detail["t"] - self._world_dt, "world_t": detail["t"]}
+                self.events.append((kind, detail))
+
     def _apply(self, cmd: dict[str, float]) -> None:
         check_command(self.cfg.limits, cmd)
         if not self._armed:
             t_arm = time.monotonic()
             self.hand.arm(cmd)
             self._armed = True
-            self._t0 += time.monotonic() - t_arm  # the arming's verified writes are not a late control tick
+            arming = time.monotonic() - t_arm
+            self._t0 += arming  # the arming's verified writes are not a late control tick
+            self._last += arming
         self.hand.command(cmd)
         v = (cmd["arm.vx"], cmd["arm.vy"], cmd["arm.vz"], cmd["arm.acc"])
         if v != self._speedl:
@@ -233,8 +300,13 @@ class RigPlant:
         self.arm.kick()
 
     def _read(self) -> None:
-        hand = self.hand.read()
-        x, y, z, vx, vy, vz = self.arm.tcp()
+        pending = self.hand.read_begin()  # both boards (and the world) answer in parallel: one round trip
+        world = self.world.begin("state") if self.world is not None else None
+        hand = self.hand.read_finish(pending)
+        if world is not None:  # the arm's TCP and the world's truth in one request
+            (x, y, z, vx, vy, vz), world_truth, n_events = self.world.state(world)
+        else:
+            x, y, z, vx, vy, vz = self.arm.tcp()
         obs = {"t": time.monotonic() - self._t0}  # the rig's clock since the reset (arming excluded)
         for a in AXES:
             obs[f"{a}.pos"], obs[f"{a}.vel"] = hand[a]
@@ -242,6 +314,8 @@ class RigPlant:
         if not all(math.isfinite(v) for v in obs.values()):
             raise HardwareError(f"rig: non-finite reading {obs}")
         self._obs = obs
+        if self.world is not None:
+            self._read_world(obs["t"], world_truth, n_events)
         if self._k % SLOW_EVERY == 0:  # sampled, held in between (the log's truth channel)
             for side in ("L", "R"):
                 board = self.hand.boards[side]

@@ -356,8 +356,12 @@ class DDHHand:
         """UR speedl: approach the TCP velocity v (m/s, world) at acceleration acc (m/s^2), both clamped."""
         self.profile.command(v, acc)
 
-    def step(self) -> None:
-        """One physics step's actuation (call before stepSimulation): carriage profile and the four axes."""
+    def step(self, shaft_torques=None) -> None:
+        """One physics step's actuation (call before stepSimulation): carriage profile and the four axes.
+
+        ``shaft_torques``: the four motors' shaft torques (Nm, motor direction, AXIS_ORDER) from outside, as an
+        emulated board computes them (``scooplab.hw.emulated_world``); None: this hand's own ODrive axes.
+        """
         p, dt = self._p, self.dt
         prof = self.profile
         prof.step(dt)
@@ -367,6 +371,12 @@ class DDHHand:
         target = [vp[i] + 50.0 * (xp[i] - states[i][0]) for i in range(3)]
         p.setJointMotorControlArray(self.body, list(self.carriage), p.VELOCITY_CONTROL, targetVelocities=target,
                                     forces=self.carriage_force)
+        if shaft_torques is not None:
+            for a, tau in zip(AXIS_ORDER, shaft_torques, strict=True):
+                self.torque[a] = tau
+            torques = [self._dir[a] * tau for a, tau in zip(AXIS_ORDER, shaft_torques, strict=True)]
+            p.setJointMotorControlArray(self.body, self._motor_list, p.TORQUE_CONTROL, forces=torques)
+            return
         torques = []
         for a, st in zip(AXIS_ORDER, states[3:], strict=True):
             d, lo, off = self._cal[a]

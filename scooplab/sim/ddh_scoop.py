@@ -185,13 +185,21 @@ class DDHScoopPlant(SimPlant):
 
     def advance(self) -> None:
         """One control tick: `substeps` physics steps, each with the carriage profile and the four ODrive axes."""
-        p, h = self._p, self.hand
         for _ in range(self.physics.substeps):
-            h.step()
-            p.stepSimulation()
-            if self._fragile:
-                self._window_force()
+            self.physics_step()
         self.t += self.physics.control_timestep_s
+        self.end_tick()
+
+    def physics_step(self, shaft_torques=None) -> None:
+        """One physics step: the carriage, the four axes (or the given shaft torques, Nm, AXIS_ORDER: an emulated
+        board's, see DDHHand.step), the physics, the fragile object's force window. `t` is not advanced."""
+        self.hand.step(shaft_torques)
+        self._p.stepSimulation()
+        if self._fragile:
+            self._window_force()
+
+    def end_tick(self) -> None:
+        """After the steps of a tick: read the state once, and note the first pinch."""
         self._read_state()
         if not self._pinched_once and self._touch["L"] and self._touch["R"] and not self._obj_table:
             # paper A's "pinch grasp obtained": the end of the dynamic interaction that began at the collision
