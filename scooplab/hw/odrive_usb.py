@@ -305,6 +305,15 @@ class OdriveUsb:
 
         return self._run("feedback", read_all, timeout_s)
 
+    def feedback_begin(self, axes: tuple[int, ...] = (0, 1), *, timeout_s: float | None = None):
+        """:meth:`feedback` in two halves, as the ASCII transport has them; over USB the reads all happen in
+        :meth:`feedback_finish` (the odrive package's reads are synchronous: nothing to send ahead)."""
+        return axes, timeout_s
+
+    def feedback_finish(self, pending) -> list[tuple[float, float]]:
+        axes, timeout_s = pending
+        return self.feedback(axes, timeout_s=timeout_s)
+
     # --- internals (the _get / _set / _call helpers run on the deadline's worker thread) -----------------
     def _read(self, path: str, timeout_s: float | None) -> bool | int | float:
         ap.check_path(path)
