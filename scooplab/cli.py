@@ -176,6 +176,7 @@ def emulate(boards, fw, world):
     \b
     Example:
       scooplab hw emulate --boards 2
+      scooplab hw emulate --world        # L board, R board, then the world link
     """
     from scooplab.hw.emulator import serve
 
@@ -184,7 +185,6 @@ def emulate(boards, fw, world):
     serve(boards, tuple(int(x) for x in fw.split(".")), world=world)
 
 
-      scooplab hw emulate --world        # L board, R board, then the world link
 @hw.command()
 @click.argument("ports", nargs=-1)
 @click.option("--rig", type=click.Path(path_type=Path), default=None, help="Take the ports from a rig file.")
