@@ -137,3 +137,24 @@ def test_reference_table_shape_and_parsing():
     assert math.isnan(parse_p_value("NA")[1])
     with pytest.raises(ValueError):
         parse_p_value("p=0.1")
+
+
+def test_chi2_and_wilson_equal_scipy_stats_bit_for_bit():
+    """stats.py avoids importing scipy.stats (~1 s of every report) by doing chi2_contingency's arithmetic."""
+    from scipy.stats import chi2_contingency, norm
+
+    rng = np.random.default_rng(5)
+    for _ in range(2000):
+        n1, n2 = (int(x) for x in rng.integers(1, 400, 2))
+        s1, s2 = int(rng.integers(0, n1 + 1)), int(rng.integers(0, n2 + 1))
+        for yates in (True, False):
+            got = chi2_2x2(s1, n1, s2, n2, yates=yates)
+            if math.isnan(got[0]):
+                continue
+            ref = chi2_contingency(np.array([[s1, n1 - s1], [s2, n2 - s2]], dtype=float), correction=yates)
+            assert got == (float(ref.statistic), float(ref.pvalue))
+    z = float(norm.ppf(0.975))
+    lo, hi = wilson_interval(42, 100)
+    centre, half = (0.42 + z * z / 200) / (1 + z * z / 100), z / (1 + z * z / 100) * math.sqrt(
+        0.42 * 0.58 / 100 + z * z / 40000)
+    assert (lo, hi) == (centre - half, centre + half)

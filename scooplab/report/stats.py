@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import stats as _sps
+from scipy import special as _special  # not scipy.stats: importing that costs ~1 s of every report
 
 __all__ = ["wilson_interval", "chi2_2x2", "format_p", "significance_stars"]
 
@@ -43,7 +43,7 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     _check_counts(successes, n)
     if n == 0:
         return (math.nan, math.nan)
-    z = float(_sps.norm.ppf(1.0 - (1.0 - confidence) / 2.0))
+    z = float(_special.ndtri(1.0 - (1.0 - confidence) / 2.0))  # = scipy.stats.norm.ppf, bit for bit
     p = successes / n
     z2 = z * z
     denom = 1.0 + z2 / n
@@ -60,7 +60,8 @@ def chi2_2x2(s1: int, n1: int, s2: int, n2: int, *, yates: bool = True) -> tuple
     The table is ``[[s1, n1 - s1], [s2, n2 - s2]]``; the test is
     :func:`scipy.stats.chi2_contingency` with one degree of freedom, Yates' continuity correction by
     default (the correction scipy applies is clipped so it never exceeds ``|observed - expected|``;
-    identical rates give chi2 = 0, p = 1).
+    identical rates give chi2 = 0, p = 1), computed here with scipy's own arithmetic so that the report does
+    not import scipy.stats (tests/test_stats.py checks the results equal bit for bit).
 
     Args:
         s1: successes in group 1.
@@ -81,9 +82,16 @@ def chi2_2x2(s1: int, n1: int, s2: int, n2: int, *, yates: bool = True) -> tuple
     _check_counts(s2, n2, " (group 2)")
     if n1 == 0 or n2 == 0 or s1 + s2 == 0 or s1 + s2 == n1 + n2:
         return (math.nan, math.nan)
-    table = np.array([[s1, n1 - s1], [s2, n2 - s2]], dtype=float)
-    res = _sps.chi2_contingency(table, correction=yates)
-    return (float(res.statistic), float(res.pvalue))
+    # scipy.stats.chi2_contingency's arithmetic, step for step (the same floats): expected = row sum x
+    # column sum / total; Yates moves each observed count towards its expectation by min(0.5, |diff|);
+    # chi2 = sum (observed - expected)^2 / expected; p = chi2.sf(chi2, 1) = chdtrc(1, chi2)
+    observed = np.array([[s1, n1 - s1], [s2, n2 - s2]], dtype=float)
+    expected = observed.sum(axis=1, keepdims=True) * observed.sum(axis=0, keepdims=True) / observed.sum()
+    if yates:
+        diff = expected - observed
+        observed = observed + np.minimum(0.5, np.abs(diff)) * np.sign(diff)
+    chi2 = float(((observed - expected) ** 2 / expected).sum())
+    return (chi2, float(_special.chdtrc(1, chi2)))
 
 
 def significance_stars(p: float) -> str:

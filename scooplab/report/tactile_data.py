@@ -156,9 +156,35 @@ def prepare(trials: pd.DataFrame) -> pd.DataFrame:
         else pd.Series(np.nan, index=d.index)
     )
     d["lead"] = lead.where(d["controller"] == "predictive").round(6)
-    d["table_offset"] = [_table_offset(o) for o in d["offset"]]
-    d["delay_ms"] = [_delay_ms(x) for x in d["lead"]]
+    d["table_offset"] = _table_offsets(d["offset"].to_numpy(dtype=float))
+    d["delay_ms"] = _delays_ms(d["lead"].to_numpy(dtype=float))
     return d
+
+
+def _table_offsets(offset: np.ndarray) -> np.ndarray:
+    """:func:`_table_offset` of each offset, vectorised (the same floats)."""
+    floored = np.floor(offset + 1e-6)
+    out = np.full(offset.shape, math.nan)
+    ok = np.isfinite(offset) & (offset >= -1e-6)
+    paper = ok & np.isin(floored, PAPER_OFFSETS_MM)
+    out[paper] = floored[paper]
+    other = np.flatnonzero(ok & ~paper)
+    out[other] = [_table_offset(float(o)) for o in offset[other]]  # Python's round, as the scalar version
+    return out
+
+
+def _delays_ms(lead: np.ndarray) -> np.ndarray:
+    """:func:`_delay_ms` of each lead time, vectorised (the same floats; ties go to the first Table I lead)."""
+    leads = np.array(list(TABLE_LEADS_S), dtype=float)
+    delays = np.array(list(TABLE_LEADS_S.values()), dtype=float)
+    out = np.full(lead.shape, math.nan)
+    ok = np.flatnonzero(np.isfinite(lead))
+    if ok.size:
+        dist = np.abs(leads[None, :] - lead[ok, None])
+        best = np.argmin(dist, axis=1)
+        near = dist[np.arange(ok.size), best] <= LEAD_TOL_S + 1e-12
+        out[ok[near]] = delays[best[near]]
+    return out
 
 
 def lead_mask(d: pd.DataFrame, lead_s: float, tol_s: float = LEAD_TOL_S) -> pd.Series:

@@ -1,0 +1,391 @@
+"""Several runs of one paper side by side against the paper: `scooplab report RUN_A RUN_B ...`.
+
+For example the simulation against the rig, or a run before and after a parameter change. Per condition of the
+paper's Table I, each run's successes / n (rate) and the paper's, then for each compared pair of runs the
+difference in success rate (percentage points) and a two-sided Fisher exact test of it
+(:func:`scooplab.report.scooping_data.fisher_p` on the 2x2 table successes / failures x run). By default every
+run is compared with the first; ``all_pairs`` compares every pair.
+
+Conditions come from the papers' own Table I code, never recomputed here:
+
+* paper B (:func:`scooplab.report.tactile.table1`): per Table I cell (offset, speed) the predictive trials at
+  each of the three delays and the reactive trials (the group the paper compares with all three delays,
+  listed once);
+* paper A (:func:`scooplab.report.scooping_data.table1`): the paper's 13 rows.
+
+Counting as in the single-run reports: n = successes + failures; error / aborted trials are counted apart.
+A condition without trials in any run is left out; a run without trials in it shows "-" and its tests are NA.
+The tests are per condition, uncorrected; the summary line of each comparison also gives the number
+significant after Holm's correction over that comparison's tests.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from . import render
+from .index import load_index
+from .scooping_data import fisher_p
+from .stats import format_p
+
+__all__ = ["ALPHA", "CompareError", "RunData", "check_runs", "compare", "compare_table", "comparison_pairs",
+           "default_labels", "load_runs"]
+
+ALPHA = 0.05
+
+
+class CompareError(ValueError):
+    """Runs that cannot be compared (different papers, no trials, bad labels); ``str(e)`` is one line."""
+
+
+@dataclass
+class RunData:
+    """One run of a comparison: its label, directory, trial index and the files skipped."""
+
+    label: str
+    path: Path | None
+    trials: pd.DataFrame
+    problems: list[str]
+
+    @property
+    def paper(self) -> str:
+        return _papers(self.trials)[0]
+
+
+def _papers(trials: pd.DataFrame) -> list[str]:
+    return sorted({str(p).strip().upper() for p in trials["paper"].dropna()}) if "paper" in trials else []
+
+
+def default_labels(run_dirs: Sequence[Path]) -> list[str]:
+    """The runs' directory names; where two are equal, with as many parents as tell them apart
+    (``t1/20261213``); the same directory given twice: ``name#1``, ``name#2``."""
+    parts = [Path(p).resolve().parts[1:] or (str(Path(p).resolve()),) for p in run_dirs]
+    for depth in range(1, max(len(x) for x in parts) + 1):
+        labels = ["/".join(x[-depth:]) for x in parts]
+        if len(set(labels)) == len(labels):
+            return labels
+    short = [x[-1] for x in parts]
+    return [f"{lab}#{i + 1}" if short.count(lab) > 1 else lab for i, lab in enumerate(short)]
+
+
+def load_runs(run_dirs: Sequence[str | Path], labels: Sequence[str] | None = None) -> list[RunData]:
+    """Index every run and check that they can be compared: trials in each, one and the same paper.
+
+    Raises:
+        FileNotFoundError: a directory is not a run directory.
+        CompareError: labels of the wrong number or not unique, a run without finished trials, a run of
+            several papers, or runs of different papers.
+    """
+    run_dirs = [Path(p) for p in run_dirs]
+    labels = list(labels) if labels else default_labels(run_dirs)
+    if len(labels) != len(run_dirs):
+        raise CompareError(f"{len(labels)} label(s) for {len(run_dirs)} runs: give one --label per run, in order")
+    _check_labels(labels)  # before indexing: a big run takes a while
+    runs = [RunData(label, path, *load_index(path)) for label, path in zip(labels, run_dirs, strict=True)]
+    check_runs(runs)
+    return runs
+
+
+def _check_labels(labels: Sequence[str]) -> None:
+    if len(set(labels)) != len(labels) or "paper" in labels or not all(labels):
+        raise CompareError(f"run labels must differ, be non-empty and not be 'paper': {', '.join(labels)}")
+
+
+def check_runs(runs: Sequence[RunData]) -> None:
+    """Raise CompareError unless there are two runs or more, each with trials of one paper, the same paper."""
+    if len(runs) < 2:
+        raise CompareError("give at least two runs to compare")
+    _check_labels([r.label for r in runs])
+    for r in runs:
+        papers, name = _papers(r.trials), r.path or r.label
+        if r.trials.empty or not papers:
+            raise CompareError(f"{name}: no finished trials of any paper to compare")
+        if len(papers) > 1:
+            raise CompareError(f"{name}: holds trials of papers {' and '.join(papers)}; compare runs of one paper")
+    if len({r.paper for r in runs}) > 1:
+        which = ", ".join(f"{r.label} (paper {r.paper})" for r in runs)
+        raise CompareError(f"runs of different papers cannot be compared: {which}")
+
+
+def comparison_pairs(labels: Sequence[str], all_pairs: bool = False) -> list[tuple[str, str]]:
+    """(baseline, other) label pairs: each run against the first, or every pair in order."""
+    if all_pairs:
+        return [(a, b) for i, a in enumerate(labels) for b in labels[i + 1:]]
+    return [(labels[0], b) for b in labels[1:]]
+
+
+# ------------------------------------------------------------------------------------------------ conditions
+_KEYS = {"B": ["offset_mm", "speed_m_s", "group", "delay_ms"], "A": ["row", "object", "method", "thumb_speed"]}
+_COUNTS = ["successes", "n", "errors"]
+
+
+def _nan_int(v: object) -> int:
+    return 0 if v is None or pd.isna(v) else int(v)
+
+
+def _tactile_conditions(trials: pd.DataFrame) -> pd.DataFrame:
+    """Paper B's conditions of one run from its Table I: predictive per delay, reactive once per cell."""
+    from .tactile import table1
+
+    rows = []
+    for r in table1(trials).itertuples(index=False):
+        for group, prefix, delay in (("predictive", "control", int(r.delay_ms)), ("reactive", "reactive", None)):
+            n = getattr(r, f"{prefix}_n")
+            if pd.isna(n):
+                continue
+            pct = getattr(r, f"{prefix}_success_pct")
+            s = round(float(pct) * int(n) / 100.0) if int(n) else 0
+            rows.append({"offset_mm": r.offset_mm, "speed_m_s": r.speed_m_s, "group": group, "delay_ms": delay,
+                         "successes": s, "n": int(n), "errors": _nan_int(getattr(r, f"{prefix}_errors"))})
+    out = pd.DataFrame(rows, columns=_KEYS["B"] + _COUNTS)
+    return out.drop_duplicates(subset=_KEYS["B"])  # a reactive group appears under each of its three delays
+
+
+def _tactile_paper() -> dict[tuple, tuple[int, int]]:
+    from .reference import tactile_table1
+
+    ref, out = tactile_table1(), {}
+    for r in ref.itertuples(index=False):
+        off, spd = int(r.offset_mm), round(float(r.speed_m_s), 4)
+        out[(off, spd, "predictive", int(r.delay_ms))] = (int(r.control_successes), int(r.control_n))
+        out[(off, spd, "reactive", None)] = (int(r.reactive_successes), int(r.reactive_n))
+    return out
+
+
+def _scooping_conditions(trials: pd.DataFrame) -> pd.DataFrame:
+    """Paper A's 13 rows of one run from its Table I (rows without valid or other trials left out)."""
+    from .scooping_data import table1
+
+    t = table1(trials)
+    out = pd.DataFrame({
+        "row": range(1, len(t) + 1), "object": t["object"], "method": t["method"],
+        "thumb_speed": [s or None for s in t["thumb_speed"]],
+        "successes": t["successes"].astype(int), "n": t["trials"].astype(int),
+        "errors": (t["aborted"] + t["errors"]).astype(int),
+    })
+    return out[(out["n"] + out["errors"]) > 0]
+
+
+def _scooping_paper() -> dict[tuple, tuple[int, int]]:
+    from .reference import scooping_table1
+
+    ref = scooping_table1()
+    return {(i + 1, r.object, r.method, r.thumb_speed or None): (int(r.successes), int(r.trials))
+            for i, r in enumerate(ref.itertuples(index=False))}
+
+
+def _holm(ps: list[float], alpha: float = ALPHA) -> int:
+    """How many of the (finite) p-values Holm's step-down procedure rejects at `alpha`."""
+    finite = sorted(p for p in ps if p is not None and math.isfinite(p))
+    m = len(finite)
+    for i, p in enumerate(finite):
+        if p > alpha / (m - i):
+            return i
+    return m
+
+
+def compare_table(runs: Sequence[RunData], all_pairs: bool = False) -> pd.DataFrame:
+    """The numeric comparison: one row per condition, the runs side by side, the paper, the tests.
+
+    Columns: the condition's keys (paper B: offset_mm, speed_m_s, group, delay_ms; paper A: row, object,
+    method, thumb_speed), per run ``<label>_successes``, ``<label>_n``, ``<label>_success_pct``,
+    ``<label>_errors``, then ``paper_successes``, ``paper_n``, ``paper_success_pct``, then per compared pair
+    ``diff_pct_<b>_vs_<a>`` (b's rate minus a's, percentage points) and ``p_<b>_vs_<a>`` (two-sided Fisher
+    exact; NaN when either side has no valid trial). ``attrs["pairs"]`` holds the pairs.
+    """
+    paper = runs[0].paper
+    conditions, reference = {"B": (_tactile_conditions, _tactile_paper), "A": (_scooping_conditions,
+                                                                               _scooping_paper)}[paper]
+    keys = _KEYS[paper]
+    merged: pd.DataFrame | None = None
+    for r in runs:
+        c = conditions(r.trials).rename(columns={k: f"{r.label}_{k}" for k in _COUNTS})
+        c = c.astype({k: object for k in keys})  # None keys (no delay, no thumb speed) must match in the merge
+        merged = c if merged is None else merged.merge(c, on=keys, how="outer")
+    assert merged is not None
+    merged = merged.sort_values(keys, key=_sort_key, kind="stable").reset_index(drop=True)
+    cols = list(keys)
+    for r in runs:
+        s, n, e = (f"{r.label}_{k}" for k in _COUNTS)
+        merged[f"{r.label}_success_pct"] = [100.0 * a / b if b == b and b else math.nan
+                                            for a, b in zip(merged[s], merged[n], strict=True)]
+        cols += [s, n, f"{r.label}_success_pct", e]
+    ref = reference()
+    pap = [ref.get(tuple(_plain(v) for v in k)) for k in merged[keys].itertuples(index=False)]
+    merged["paper_successes"] = [math.nan if p is None else p[0] for p in pap]
+    merged["paper_n"] = [math.nan if p is None else p[1] for p in pap]
+    merged["paper_success_pct"] = [math.nan if p is None else 100.0 * p[0] / p[1] for p in pap]
+    cols += ["paper_successes", "paper_n", "paper_success_pct"]
+    pairs = comparison_pairs([r.label for r in runs], all_pairs)
+    for a, b in pairs:
+        merged[f"diff_pct_{b}_vs_{a}"] = merged[f"{b}_success_pct"] - merged[f"{a}_success_pct"]
+        merged[f"p_{b}_vs_{a}"] = [
+            fisher_p(_nan_int(sb), _nan_int(nb), _nan_int(sa), _nan_int(na))
+            for sa, na, sb, nb in zip(merged[f"{a}_successes"], merged[f"{a}_n"], merged[f"{b}_successes"],
+                                      merged[f"{b}_n"], strict=True)]
+        cols += [f"diff_pct_{b}_vs_{a}", f"p_{b}_vs_{a}"]
+    out = merged[cols].copy()
+    if paper == "B":
+        offsets = [float(v) for v in out["offset_mm"]]
+        out["offset_mm"] = pd.array([int(v) for v in offsets] if all(v.is_integer() for v in offsets) else offsets)
+        out["speed_m_s"] = out["speed_m_s"].astype(float)
+        out["delay_ms"] = pd.array([None if pd.isna(v) else int(v) for v in out["delay_ms"]], dtype="Int64")
+    else:
+        out["row"] = out["row"].astype("int64")
+        out["thumb_speed"] = [_plain(v) for v in out["thumb_speed"]]
+    for c in out.columns:
+        if c.endswith(("_successes", "_n", "_errors")):
+            out[c] = pd.to_numeric(out[c]).round().astype("Int64")
+    out.attrs["pairs"] = pairs
+    out.attrs["paper"] = paper
+    return out
+
+
+def _plain(v: object) -> object:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return None
+    if isinstance(v, float):
+        return int(v) if v.is_integer() and abs(v) < 1e12 else round(v, 4)
+    return v.item() if hasattr(v, "item") else v
+
+
+def _sort_key(s: pd.Series) -> pd.Series:
+    if s.name == "delay_ms":  # the three delays, then the reactive group
+        return s.map(lambda v: 10**9 if v is None or pd.isna(v) else v)
+    if s.name == "group":
+        return s.map({"predictive": 0, "reactive": 1})
+    return s.map(lambda v: "" if v is None else v) if s.dtype == object and s.name != "row" else s
+
+
+# --------------------------------------------------------------------------------------------------- display
+def _rate_cell(s: object, n: object) -> str:
+    if pd.isna(n) or not int(n):
+        return "-"
+    return f"{int(s)}/{int(n)} {100 * int(s) / int(n):.1f}%"
+
+
+def _diff_cell(d: float) -> str:
+    return "-" if pd.isna(d) else f"{d:+.1f}"
+
+
+def _condition_cells(table: pd.DataFrame) -> dict[str, list[str]]:
+    if table.attrs["paper"] == "B":
+        return {
+            "offset mm": [f"{_plain(v)}" for v in table["offset_mm"]],
+            "speed m/s": [f"{v:.4f}" for v in table["speed_m_s"]],
+            "condition": ["reactive" if g == "reactive" else f"predictive, delay {int(d):+d} ms" if d else
+                          "predictive, delay 0 ms"
+                          for g, d in zip(table["group"], table["delay_ms"], strict=True)],
+        }
+    from .scooping_data import row_labels
+
+    labels = row_labels()
+    return {"row": [str(int(i)) for i in table["row"]], "condition": [labels[int(i) - 1] for i in table["row"]]}
+
+
+def display_table(table: pd.DataFrame, labels: Sequence[str]) -> pd.DataFrame:
+    """The comparison as strings: condition, each run's successes/n rate, the paper's, then per pair the
+    difference (percentage points) and Fisher's p (``*`` < 0.05, ``**`` < 0.01)."""
+    cells = _condition_cells(table)
+    for lab in labels:
+        cells[lab] = [_rate_cell(s, n) for s, n in zip(table[f"{lab}_successes"], table[f"{lab}_n"], strict=True)]
+    cells["paper"] = [_rate_cell(s, n) for s, n in zip(table["paper_successes"], table["paper_n"], strict=True)]
+    for a, b in table.attrs["pairs"]:
+        cells[f"{b}-{a} pp"] = [_diff_cell(d) for d in table[f"diff_pct_{b}_vs_{a}"]]
+        cells[f"p {b} vs {a}"] = [format_p(p) for p in table[f"p_{b}_vs_{a}"]]
+    return pd.DataFrame(cells)
+
+
+def _summary(runs: Sequence[RunData], table: pd.DataFrame) -> list[str]:
+    lines = []
+    for r in runs:
+        s, n, e = (int(table[f"{r.label}_{k}"].fillna(0).sum()) for k in _COUNTS)
+        rate = f" ({100 * s / n:.1f} %)" if n else ""
+        where = f" ({r.path})" if r.path is not None else ""
+        lines.append(f"{r.label}{where}: {len(r.trials)} trials; in the table {s}/{n} successes{rate}, "
+                     f"{e} error/aborted")
+        lines += [f"  skipped, not counted: {p}" for p in r.problems]
+    for a, b in table.attrs["pairs"]:
+        ps = [p for p in table[f"p_{b}_vs_{a}"] if math.isfinite(p)]
+        sig = sum(p < ALPHA for p in ps)
+        lines.append(f"{b} vs {a}: {sig} of {len(ps)} conditions differ at p < {ALPHA:g} (about "
+                     f"{ALPHA * len(ps):.1f} expected by chance alone); {_holm(ps)} after Holm's correction")
+    return lines
+
+
+def _align(disp: pd.DataFrame) -> str:
+    return "".join("l" if c == "condition" else "r" for c in disp.columns)
+
+
+def _title(runs: Sequence[RunData]) -> str:
+    name = {"A": "Paper A (high-speed scooping with a direct-drive hand)",
+            "B": "Paper B (Lynch & McGinn, tactile grasping of a rolling ball)"}[runs[0].paper]
+    return f"{name}: {len(runs)} runs compared - " + ", ".join(r.label for r in runs)
+
+
+NOTE = ("Success rates: successes / (successes + failures); error and aborted trials apart. Per pair: the "
+        "difference in success rate (percentage points, the second-named run minus the first) and a two-sided "
+        "Fisher exact test per condition, uncorrected (* p < 0.05, ** p < 0.01).")
+
+
+def _safe_label(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "-", text).strip("-") or "run"
+
+
+def compare(run_dirs: Sequence[str | Path], fmt: str = "table", *, labels: Sequence[str] | None = None,
+            out_dir: Path | None = None, all_pairs: bool = False, runs: Sequence[RunData] | None = None) -> str:
+    """The comparison report of several runs of one paper.
+
+    Args:
+        run_dirs: the run directories (ignored when ``runs`` is given).
+        fmt: ``table`` (aligned text), ``md``, ``csv`` (the numeric table) or ``latex``.
+        labels: one name per run (default: the directory names).
+        out_dir: when given, also writes ``compare.csv``, ``compare.md`` and ``compare.tex`` there.
+        all_pairs: test every pair of runs, not each run against the first.
+        runs: already indexed runs (e.g. synthetic trial indexes in tests).
+
+    Returns:
+        The text to print.
+
+    Raises:
+        ValueError: an unknown format (CompareError, a ValueError, for runs that cannot be compared).
+        FileNotFoundError: a directory is not a run directory.
+    """
+    if fmt not in render.FORMATS:
+        raise ValueError(f"unknown format {fmt!r}; expected one of {render.FORMATS}")
+    if runs is None:
+        runs = load_runs(run_dirs, labels)
+    else:
+        check_runs(runs)
+    table = compare_table(runs, all_pairs)
+    labs = [r.label for r in runs]
+    disp = display_table(table, labs)
+    title, summary = _title(runs), _summary(runs, table)
+    if not len(table):
+        summary.insert(0, "No trial of these runs falls in a Table I condition.")
+    md = "\n\n".join([f"# {title}", render.render_markdown(disp, align=_align(disp)), NOTE,
+                      "\n".join(f"- {x}" for x in summary)])
+    heads = [render.latex_escape(c) for c in disp.columns]
+    caption = f"{title}. {NOTE} " + " ".join(x.strip() for x in summary)
+    tex = render.render_latex(disp, align=_align(disp), headers=heads, caption=caption,
+                              label="tab:compare-" + "-".join(_safe_label(x) for x in labs))
+    csv = render.render_csv(table)
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "compare.csv").write_text(csv, encoding="utf-8")
+        (out / "compare.md").write_text(md + "\n", encoding="utf-8")
+        (out / "compare.tex").write_text(tex + "\n", encoding="utf-8")
+    if fmt == "csv":
+        return csv
+    if fmt == "md":
+        return md
+    if fmt == "latex":
+        return f"% {title}\n{tex}"
+    return "\n".join([title, "", render.render_text(disp, align=_align(disp)), NOTE, "", *summary])
