@@ -8,6 +8,7 @@ here in the component that owns it, with its unit and its source.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -42,7 +43,7 @@ class Param:
                 return f"expected a number, got {type(value).__name__}"
             if kind is int and not isinstance(value, int):
                 return "expected an integer"
-            if value != value or value in (float("inf"), float("-inf")):
+            if not finite_number(value):
                 return "expected a finite number"
             if self.lo is not None and value < self.lo:
                 return f"expected >= {self.lo}, got {value}"
@@ -53,9 +54,21 @@ class Param:
             if not isinstance(value, str):
                 return f"expected a string, got {type(value).__name__}"
             if self.choices is not None and value not in self.choices:
-                return f"expected one of {', '.join(self.choices)}, got {value!r}"
+                shown = repr(value) if len(value) <= 60 else repr(value[:60]) + "..."  # a file may hold megabytes
+                return f"expected one of {', '.join(self.choices)}, got {shown}"
             return None
         return None
+
+
+def finite_number(value: Any) -> bool:
+    """True for an int or float (not a bool) that is a finite float: TOML integers have no size limit, and one
+    beyond float range would make `math.isfinite` raise and a later `float()` fail, or print 400 digits."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 def defaults(spec: dict[str, Param]) -> dict[str, Any]:

@@ -25,7 +25,9 @@ import hashlib
 import itertools
 import math
 import re
+import reprlib
 import tomllib
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,11 +35,20 @@ from typing import Any
 import numpy as np
 
 from scooplab import controllers, outcome, sim
-from scooplab.params import Param, defaults
+from scooplab.params import Param, defaults, finite_number
 from scooplab.sim.physics import PhysicsSpec
 
 MAX_FILE_BYTES = 1 << 20
 MAX_TRIALS = 2_000_000
+# Distinct parameter combinations (trial ids before repetitions; shipped protocols: at most 585). Validation
+# builds each one's controller (~15 us for paper B's, ~0.45 ms for the scooping set points: ~1 s at this
+# bound); without one, a 2 kB file with 3 lists of 100 values kept `scooplab validate` busy for 8 minutes.
+MAX_COMBINATIONS = 2_000
+# tomllib takes time and memory quadratic in the parts of a dotted key (`a.a.a... = 1`: 10,000 parts take 2 s,
+# 30,000 over 20 s, 100,000 exhaust the memory); protocols need a few dots outside numbers (shipped: at most
+# 20), so refuse more than this before parsing.
+MAX_DOTS = 1024
+_DECIMAL = re.compile(r"(?<![\d.])\d+\.\d+(?![\d.])")  # a dot inside a number, not between key parts
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$")
 PAPERS = ("A", "B", "")
 
@@ -48,7 +59,24 @@ class ProtocolError(Exception):
     def __init__(self, path: str | Path, message: str, key: str = "", line: int | None = None):
         self.path, self.key, self.line, self.message = str(path), key, line, message
         where = f"{self.path}:{line}" if line else self.path
-        super().__init__(f"{where}: {key + ': ' if key else ''}{message}")
+        # A key comes from the file (a quoted TOML key may hold a newline or be megabytes long): show it
+        # quoted and cut short when it is not plain, so that the message stays one readable line.
+        shown = key if key.isprintable() and len(key) <= 100 else _show(key)
+        super().__init__(f"{where}: {shown + ': ' if key else ''}{message}")
+
+
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = 60
+_REPR.maxlevel = 3
+
+
+def _show(value: Any) -> str:
+    """A value from the file, quoted in a message: its repr, cut short and depth-bounded (a hostile file
+    can hold megabyte strings, deep arrays, or integers too long for `repr`)."""
+    try:
+        return _REPR.repr(value)
+    except ValueError:  # int -> str refuses more than 4300 digits
+        return f"<{type(value).__name__}>"
 
 
 @dataclass(frozen=True)
@@ -103,6 +131,16 @@ class Protocol:
     def trials(self, reps: int | None = None) -> list[TrialSpec]:
         """Every trial, in a stable order; `reps` overrides the repetitions of every condition."""
         out: list[TrialSpec] = []
+        for cond, values, stem, params in self.combinations():
+            for rep in range(reps if reps is not None else cond.repetitions):
+                trial_id = f"{stem}__r{rep:03d}"
+                out.append(TrialSpec(trial_id, cond.controller, values, rep, trial_seed(self.seed, trial_id),
+                                     dict(params)))
+        return out
+
+    def combinations(self) -> Iterator[tuple[Condition, dict[str, Any], str, dict[str, Any]]]:
+        """Every distinct parameter combination, before repetitions, in the order of `trials`:
+        (its condition block, its condition values, its trial id without the "__r000", every parameter)."""
         base = {**declared_defaults(self.scene, None, self.criterion), **self.defaults, **self.outcome}
         for cond in self.conditions:
             ctrl_defaults = defaults(controllers.REGISTRY[cond.controller].PARAMS)
@@ -111,12 +149,7 @@ class Protocol:
             for combo in itertools.product(*axes):
                 values = dict(zip(keys, combo, strict=True))
                 stem = "__".join([cond.controller] + [f"{k}={_fmt(v)}" for k, v in values.items()])
-                for rep in range(reps if reps is not None else cond.repetitions):
-                    trial_id = f"{stem}__r{rep:03d}"
-                    params = {**ctrl_defaults, **base, **values}
-                    out.append(TrialSpec(trial_id, cond.controller, values, rep, trial_seed(self.seed, trial_id),
-                                         params))
-        return out
+                yield cond, values, stem, {**ctrl_defaults, **base, **values}
 
     def draw_noise(self, rng: np.random.Generator) -> dict[str, float]:
         """Realise the noise model for one trial (in declaration order, clipped to declared ranges)."""
@@ -167,18 +200,26 @@ def load(path: str | Path) -> Protocol:
     """Read and validate a protocol file. Raises ProtocolError with a one-line message."""
     path = Path(path)
     try:
-        if path.stat().st_size > MAX_FILE_BYTES:
-            raise ProtocolError(path, f"file is larger than {MAX_FILE_BYTES} bytes")
-        raw = path.read_bytes()
+        # Read at most one byte past the limit: stat's size is 0 for /dev/zero, a pipe or a /proc file,
+        # and reading those whole never ends.
+        with open(path, "rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
     except OSError as e:
         raise ProtocolError(path, f"cannot read: {e.strerror or e}") from None
+    except ValueError as e:  # a path with a NUL byte
+        raise ProtocolError(path, f"cannot read: {e}") from None
     return loads(raw, path)
 
 
 def loads(raw: bytes, path: str | Path = "<protocol>") -> Protocol:
     """Validate protocol text (bytes of a TOML file)."""
+    if len(raw) > MAX_FILE_BYTES:
+        raise ProtocolError(path, f"file is larger than {MAX_FILE_BYTES} bytes")
     try:
         text = raw.decode("utf-8")
+        if text.count(".") - len(_DECIMAL.findall(text)) > MAX_DOTS:
+            raise ProtocolError(path, f"more than {MAX_DOTS} '.' outside numbers (keys dotted this deeply are "
+                                "refused: the TOML parser would take minutes)")
         doc = tomllib.loads(text)
     except UnicodeDecodeError:
         raise ProtocolError(path, "not UTF-8 text") from None
@@ -187,6 +228,8 @@ def loads(raw: bytes, path: str | Path = "<protocol>") -> Protocol:
         raise ProtocolError(path, f"TOML syntax error: {e}", line=int(m.group(1)) if m else None) from None
     except RecursionError:
         raise ProtocolError(path, "TOML nested too deeply") from None
+    except ValueError as e:  # tomllib lets int() refuse a literal of more than 4300 digits
+        raise ProtocolError(path, f"TOML value out of range: {e}") from None
     return _Validator(path, text).protocol(doc, raw)
 
 
@@ -194,7 +237,9 @@ class _Validator:
     """Checks a parsed document; knows where each key is in the text for the error message."""
 
     def __init__(self, path: Path, text: str):
-        self.path, self.lines = path, text.splitlines()
+        # TOML lines end at "\n" (or "\r\n"); splitlines() also splits at "\x85", "\u2028" ... in strings and
+        # comments, which shifted every line number after them
+        self.path, self.lines = path, text.split("\n")
 
     def fail(self, key: str, message: str, table: str = "", index: int = 0):
         raise ProtocolError(self.path, message, key=key, line=self._line(table, index, key.split(".")[-1]))
@@ -212,11 +257,13 @@ class _Validator:
                         break
             else:
                 return None
-        pat = re.compile(rf"^\s*{re.escape(key)}\s*=")
         for i in range(start, len(self.lines)):
-            if i > start and table and self.lines[i].lstrip().startswith("["):
+            line = self.lines[i].lstrip()
+            if i > start and table and line.startswith("["):
                 break
-            if pat.match(self.lines[i]):
+            # `key =` by plain string comparison: the key comes from the file, and compiling a regex of a
+            # megabyte key took seconds
+            if line.startswith(key) and line[len(key):].lstrip().startswith("="):
                 return i + 1
         return start + 1 if table else None
 
@@ -241,15 +288,15 @@ class _Validator:
                 self.fail(f"protocol.{k}", "unknown key; expected name, paper, scene, seed, description",
                           "protocol")
         name = head.get("name")
-        if not isinstance(name, str) or not NAME_RE.match(name):
+        if not isinstance(name, str) or not NAME_RE.fullmatch(name):  # match's "$" would allow a final "\n"
             self.fail("protocol.name", "expected a name of letters, digits, '_', '.', '-' (1-80 characters)",
                       "protocol")
         paper = head.get("paper", "")
         if paper not in PAPERS:
             self.fail("protocol.paper", 'expected "A", "B" or ""', "protocol")
         scene = head.get("scene")
-        if scene not in sim.SCENES:
-            self.fail("protocol.scene", f"unknown scene {scene!r}; expected one of {', '.join(sim.SCENES)}",
+        if not isinstance(scene, str) or scene not in sim.SCENES:  # a list or table is not even hashable
+            self.fail("protocol.scene", f"unknown scene {_show(scene)}; expected one of {', '.join(sim.SCENES)}",
                       "protocol")
         seed = head.get("seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
@@ -262,9 +309,9 @@ class _Validator:
         out_tab = dict(self.table(doc, "outcome"))
         criterion = out_tab.pop("criterion", outcome.default_criterion(scene))
         fitting = [n for n, c in outcome.CRITERIA.items() if scene in c.SCENES]
-        if criterion not in fitting:
-            self.fail("outcome.criterion", f"unknown criterion {criterion!r} for scene {scene}; expected one of "
-                      f"{', '.join(fitting)}", "outcome")
+        if not isinstance(criterion, str) or criterion not in fitting:
+            self.fail("outcome.criterion", f"unknown criterion {_show(criterion)} for scene {scene}; expected one "
+                      f"of {', '.join(fitting)}", "outcome")
         crit_params = outcome.CRITERIA[criterion].PARAMS
         self.values(out_tab, crit_params, "outcome")
 
@@ -315,13 +362,14 @@ class _Validator:
                 self.fail(f"noise.{k}", "expected { normal = [mean, sd] } or { uniform = [low, high] }", "noise")
             kind, args = next(iter(v.items()))
             if (not isinstance(args, list) or len(args) != 2
-                    or not all(isinstance(a, int | float) and not isinstance(a, bool) and math.isfinite(a)
-                               for a in args)):
+                    or not all(finite_number(a) for a in args)):
                 self.fail(f"noise.{k}", f"expected {kind} = [two finite numbers]", "noise")
-            a, b = float(args[0]), float(args[1])
+            a, b = float(args[0]), float(args[1]) + 0.0  # + 0.0: numpy's normal refuses an sd of -0.0
             if (kind == "normal" and b < 0) or (kind == "uniform" and b < a):
                 self.fail(f"noise.{k}", "expected sd >= 0" if kind == "normal" else "expected low <= high",
                           "noise")
+            if kind == "uniform" and not math.isfinite(b - a):  # numpy's uniform raises OverflowError on each draw
+                self.fail(f"noise.{k}", "expected high - low below 1.8e308", "noise")
             out.append(Noise(k, kind, a, b))
         return out
 
@@ -335,48 +383,59 @@ class _Validator:
             c = dict(c)
             ctrl = c.pop("controller", None)
             fitting = controllers.for_scene(scene)
-            if ctrl not in fitting:
-                known = "" if ctrl not in controllers.REGISTRY else f" does not drive scene {scene}"
-                self.fail("conditions.controller", f"controller {ctrl!r}{known or ' is unknown'}; expected one of "
+            if not isinstance(ctrl, str) or ctrl not in fitting:  # a list or table is not even hashable
+                known = isinstance(ctrl, str) and ctrl in controllers.REGISTRY
+                self.fail("conditions.controller", f"controller {_show(ctrl)}"
+                          f"{f' does not drive scene {scene}' if known else ' is unknown'}; expected one of "
                           f"{', '.join(fitting)}", "conditions", i)
             reps = c.pop("repetitions", 1)
             if isinstance(reps, bool) or not isinstance(reps, int) or not 1 <= reps <= 100_000:
                 self.fail("conditions.repetitions", "expected an integer in 1 .. 100000", "conditions", i)
             self.values(c, all_params(scene, ctrl, criterion), "conditions", i, lists=True)
+            for k, v in c.items():
+                for item in v if isinstance(v, list) else [v]:
+                    if isinstance(item, str) and not _fits_a_file_name(item):
+                        self.fail(f"conditions.{k}", "a condition's values name its trials' files (trials/<trial "
+                                  "id>.mcap): expected no '/', '\\' or non-printable characters (a path belongs "
+                                  "in [defaults])", "conditions", i)
             out.append(Condition(ctrl, c, reps, i))
         return out
 
     def count(self, protocol: Protocol) -> None:
-        total = 0
+        total = combinations = 0
         for c in protocol.conditions:
-            n = c.repetitions
-            for v in c.values.values():
-                n *= len(v) if isinstance(v, list) else 1
-            total += n
+            n = math.prod(len(v) if isinstance(v, list) else 1 for v in c.values.values())
+            combinations += n
+            total += n * c.repetitions
             if total > MAX_TRIALS:
                 self.fail("conditions", f"expands to more than {MAX_TRIALS} trials", "conditions", c.index)
+            if combinations > MAX_COMBINATIONS:  # before any is built
+                self.fail("conditions", f"expands to more than {MAX_COMBINATIONS} distinct parameter combinations "
+                          "(before repetitions)", "conditions", c.index)
         ids: dict[str, int] = {}
-        for c in protocol.conditions:
-            keys = list(c.values)
-            axes = [v if isinstance(v, list) else [v] for v in c.values.values()]
-            for combo in itertools.product(*axes):
-                stem = "__".join([c.controller] + [f"{k}={_fmt(v)}" for k, v in zip(keys, combo, strict=True)])
-                if stem in ids:
-                    self.fail("conditions", f"the same trial ({stem}) appears twice (also in block "
-                              f"{ids[stem] + 1})", "conditions", c.index)
-                ids[stem] = c.index
-        # a controller rejects what it cannot do (an unreachable fingertip set point) when it is built: say so
-        # now, at the condition's line, rather than as an error in every one of its trials
-        for spec in protocol.trials(reps=1):
+        for c, _, stem, params in protocol.combinations():
+            if stem in ids:
+                shown = stem if len(stem) <= 200 else stem[:200] + "..."  # a value may be megabytes long
+                self.fail("conditions", f"the same trial ({shown}) appears twice (also in block "
+                          f"{ids[stem] + 1})", "conditions", c.index)
+            ids[stem] = c.index
+            # a controller rejects what it cannot do (an unreachable fingertip set point) when it is built: say
+            # so now, at the condition's line, rather than as an error in every one of its trials
             try:
-                controllers.make(spec.controller, spec.params)
+                controllers.make(c.controller, params)
             except ValueError as e:
-                self.fail("conditions", f"{spec.controller} cannot run this condition: {e}",
-                          "conditions", ids[spec.trial_id.rsplit("__r", 1)[0]])
+                self.fail("conditions", f"{c.controller} cannot run this condition: {e}", "conditions", c.index)
+
+
+def _fits_a_file_name(value: str) -> bool:
+    """A condition's string value can go into a trial id, which names the trial's files: one path component."""
+    return value.isprintable() and "/" not in value and "\\" not in value
 
 
 def _suggest(key: str, spec: dict[str, Param]) -> str:
     import difflib
 
+    if len(key) > 2 * max(map(len, spec), default=0):  # too long to be close (and slow to compare, if huge)
+        return ""
     close = difflib.get_close_matches(key, list(spec), n=1)
     return f"; did you mean {close[0]!r}?" if close else ""

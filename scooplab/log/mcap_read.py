@@ -249,4 +249,6 @@ def read_meta_only(path: Path | str) -> dict[str, Any]:
             raise NotATrial(f"no {TRIAL_METADATA!r} metadata")
         rec = read_record(f, index.offset, index.length, OP_METADATA, tail.footer.summary_start, "metadata")
     md = parse_record(Metadata, rec, 9, len(rec))
-    return decode_meta({md.name: md.metadata})
+    # Nothing else read here vouches for the record (no data section CRC): without its own CRC a single bit
+    # flip in the map's length or in the CRC key's name returned a map missing items, or with a stray one.
+    return decode_meta({md.name: md.metadata}, require_crc=True)
