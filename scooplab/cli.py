@@ -55,14 +55,20 @@ def main():
 @click.option("-o", "--out", "run_dir", type=click.Path(path_type=Path),
               help="Run directory (default: runs/<protocol-name>/<timestamp>). An existing one is resumed.")
 @click.option("-j", "--workers", type=click.IntRange(1, 512), default=None,
-              help="Worker processes (default: one per core; 1 runs in this process).")
+              help="Worker processes (default: one per core; 1 runs in this process). With --executor ray: "
+                   "the CPUs of the local Ray instance the run starts.")
 @click.option("--reps", type=click.IntRange(1, 100_000), default=None,
               help="Override the repetitions of every condition (for quick looks).")
 @click.option("--rerun", type=click.Choice(["all", "failures", "none"]), default="all", show_default=True,
               help="Which trials also get a Rerun recording (.rrd).")
+@click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True,
+              help="Where trials run: this machine's processes, or Ray tasks (needs the ray extra).")
+@click.option("--address", default=None, metavar="ADDR",
+              help="With --executor ray: the cluster to join (auto, HOST:6379, ray://HOST:10001); default: "
+                   "a local Ray.")
 @click.option("--report/--no-report", default=True, show_default=True,
               help="Print the report when the run is complete.")
-def run(protocol, run_dir, workers, reps, rerun, report):
+def run(protocol, run_dir, workers, reps, rerun, executor, address, report):
     """Run every trial of PROTOCOL (default: the embedded quick paper B protocol).
 
     Each finished trial is RUN_DIR/trials/<trial-id>.mcap (+ .rrd). Running the same command on the same
@@ -71,6 +77,7 @@ def run(protocol, run_dir, workers, reps, rerun, report):
     \b
     Example:
       scooplab run protocols/tactile/table1.toml -o runs/t1 -j 2 --rerun failures
+      scooplab run protocols/tactile/table1.toml -o runs/t1 --executor ray --address ray://head:10001
     """
     from scooplab.runner import pool
     from scooplab.runner.run_dir import RunDirError, default_run_dir
@@ -81,9 +88,9 @@ def run(protocol, run_dir, workers, reps, rerun, report):
     signal.signal(signal.SIGTERM, _interrupt)  # a scheduler's stop ends the run as cleanly as Ctrl-C
     progress = _Progress()
     try:
-        result = pool.run(proto, run_dir, workers=workers, reps=reps, rerun=rerun,
-                          on_start=progress.start, on_progress=progress.update)
-    except RunDirError as e:
+        result = pool.run(proto, run_dir, workers=workers, reps=reps, rerun=rerun, executor=executor,
+                          address=address, on_start=progress.start, on_progress=progress.update)
+    except (RunDirError, pool.ExecutorError) as e:
         _fail(str(e))
     except OSError as e:
         _fail(f"{run_dir}: {e.strerror or e}")
@@ -253,24 +260,43 @@ def validate(protocol):
       scooplab validate protocols/tactile/fig3.toml
     """
     proto = _load(protocol)
-    click.echo(f"{protocol}: valid, {len(proto.trials())} trials")
+    n = sum(cond.repetitions for cond, *_ in proto.combinations())  # counted, not built: 2e6 trials take ms
+    click.echo(f"{protocol}: valid, {n} trials")
 
 
 @main.command()
-@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.argument("run_dirs", nargs=-1, required=True, type=click.Path(path_type=Path), metavar="RUN_DIR...")
 @click.option("--format", "fmt", type=click.Choice(["table", "md", "csv", "latex"]), default="table",
               show_default=True)
 @click.option("-o", "--out", "out_dir", type=click.Path(path_type=Path), default=None,
-              help="Also write the tables, findings and figures here (default: RUN_DIR/report).")
-def report(run_dir, fmt, out_dir):
+              help="Also write the tables, findings and figures here (default: RUN_DIR/report; with several "
+                   "runs: compare.csv/.md/.tex, only when given).")
+@click.option("--label", "labels", multiple=True,
+              help="With several runs: a name per run, in order (default: the directories' names).")
+@click.option("--all-pairs", is_flag=True, help="With several runs: test every pair, not each run against the first.")
+def report(run_dirs, fmt, out_dir, labels, all_pairs):
     """Regenerate the paper's tables, figures and findings from RUN_DIR's logs alone.
+
+    With several runs of one paper (e.g. the simulation and the rig, or before and after a change): each
+    Table I condition's successes/n per run beside the paper's, and for each run against the first a
+    two-sided Fisher exact test of the difference in success rate.
 
     \b
     Example:
       scooplab report runs/tactile-table1/20261213-101500 --format latex -o paper/
+      scooplab report runs/a1/sim runs/a1/rig --label sim --label rig --format md
     """
+    if len(run_dirs) > 1:
+        from scooplab.report.compare import CompareError, compare
+
+        try:
+            click.echo(compare(run_dirs, fmt, labels=labels or None, out_dir=out_dir, all_pairs=all_pairs))
+        except (FileNotFoundError, CompareError) as e:
+            _fail(str(e))
+        return
     from scooplab import report as rep
 
+    run_dir = run_dirs[0]
     try:
         click.echo(rep.build(run_dir, fmt, out_dir or run_dir / "report"))
     except FileNotFoundError as e:
@@ -284,17 +310,31 @@ def report(run_dir, fmt, out_dir):
               help="Write the trial's Rerun recording (built from the MCAP file) here.")
 @click.option("--figure", "figure", type=click.Path(path_type=Path), default=None,
               help="Write a paper A Fig. 4-like timeline PNG of the trial (set points, gains, height, speed) here.")
-def replay(trial, resim, rrd, figure):
+@click.option("--salvage", "salvage_to", type=click.Path(path_type=Path), default=None,
+              help="Instead of the checks: write what a truncated or damaged TRIAL still holds (its complete "
+                   "chunks, its metadata if intact) to this new file, marked salvaged (never a finished trial).")
+def replay(trial, resim, rrd, figure, salvage_to):
     """Re-check one logged TRIAL: re-judge, controller replay, and optionally re-simulation.
 
     \b
     Example:
       scooplab replay runs/t1/trials/reactive__ball_speed_m_s=0.8955__offset_mm=46__r000.mcap --resim
       scooplab replay runs/a1/trials/scooping__object=domino_block__r000.mcap --figure fig4.png
+      scooplab replay runs/t1/trials/quarantine/<file> --salvage recovered.mcap
     """
     from scooplab.log.mcap_io import LogError, read_trial
     from scooplab.replay import replay as run_checks
 
+    if salvage_to is not None:
+        from scooplab.log.salvage import write_salvaged
+
+        try:
+            salvaged = write_salvaged(trial, salvage_to)
+        except LogError as e:
+            _fail(str(e))
+        click.echo(f"{trial}: salvaged {salvaged.describe()}")
+        click.echo(f"wrote {salvage_to} (marked salvaged: never counted as a finished trial)")
+        return
     try:
         verdicts = run_checks(trial, resim=resim)
         if rrd is not None:

@@ -56,10 +56,10 @@ def rejudge(log: TrialLog) -> Verdict:
 
 def replay_controller(log: TrialLog) -> Verdict:
     meta = log.meta
-    ctrl = controllers.make(meta["controller"], meta["params"])
-    cmd = log.channels["cmd"]
-    if len(cmd) == 0:
+    cmd = log.channels.get("cmd")
+    if cmd is None or len(cmd) == 0:  # an error trial may have none (it failed before its first tick)
         return Verdict("controller", meta["outcome"] == "error", "no commands logged")
+    ctrl = controllers.make(meta["controller"], meta["params"])
     out = np.empty_like(cmd.values)
     for i, obs in enumerate(_rows(log, "obs")[: len(cmd)]):
         out[i] = list(ctrl.step(obs).values())
@@ -112,6 +112,10 @@ REQUIRED_META = ("trial_id", "controller", "params", "outcome", "reason", "crite
 def replay(path: str | Path, resim: bool = False) -> list[Verdict]:
     """All checks on one trial file. Raises LogError for an unreadable file or one that is not a trial log."""
     log = read_trial(path)
+    if "salvaged" in log.meta:  # scooplab.log.salvage: a damaged trial's remains, never a finished trial
+        info = log.meta["salvaged"] if isinstance(log.meta["salvaged"], dict) else {}
+        raise LogError(path, f"a salvaged log ({info.get('chunks')} chunks recovered from {info.get('from')}), "
+                       "not a finished trial: nothing to re-check")
     missing = [k for k in REQUIRED_META if k not in log.meta]
     if missing:
         raise LogError(path, f"not a scooplab trial log: its metadata lacks {', '.join(missing)}")

@@ -594,9 +594,6 @@ def test_cli_validate_exits_0_or_2_without_traceback(cli_dir, raw, name):
         assert result.exit_code == 0 and result.stdout == f"{path}: valid, {len(expected.trials())} trials\n"
 
 
-@pytest.mark.xfail(raises=Hang, strict=True,
-                   reason="cli.validate builds every TrialSpec (~40 us each) to count them: 2,000,000 trials take "
-                          "~90 s and ~2.5 GB; Protocol.combinations() counts them in milliseconds")
 def test_cli_validate_of_a_huge_protocol_is_quick(tmp_path):
     path = tmp_path / "huge.toml"
     path.write_text(f"{HEAD}{COND}repetitions = 100000\noffset_mm = {_numbers(20, 0.5)}\n")

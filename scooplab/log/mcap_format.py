@@ -76,6 +76,9 @@ class LogError(Exception):
         self.message = " ".join(str(message).split())
         super().__init__(f"{self.path}: {self.message}")
 
+    def __reduce__(self):  # unpickled from its two parts (the default passes args, one string, to __init__)
+        return type(self), (self.path, self.message)
+
 
 LogError.__module__ = "scooplab.log.mcap_io"  # its public home (tracebacks, pickling)
 

@@ -127,7 +127,7 @@ def _parse(buf: bytes, size: int, base: int) -> dict[str, Any]:
     if name != TRIAL_METADATA:
         raise _Unusual
     crc = items.pop(META_CRC_KEY, None)
-    if crc is not None and crc != str(map_crc(items)):
+    if crc is None or crc != str(map_crc(items)):  # no CRC (a flipped key name): read_meta refuses it, so do we
         raise _Unusual
     return {k: _value(v) for k, v in items.items()}
 

@@ -1,9 +1,12 @@
-"""Run a protocol's pending trials: in-process (-j 1) or in a local process pool (forkserver), with a
-progress bar, resume, and a clean stop on Ctrl-C.
+"""Run a protocol's pending trials: in-process (-j 1), in a local process pool (forkserver) or as Ray tasks
+(`executor="ray"`, scooplab/runner/ray_executor.py), with a progress bar, resume, and a clean stop on Ctrl-C.
 
-Workers write each finished trial themselves (the optional .rrd, then the MCAP atomically) and return a
-small summary; the driver only counts. Workers ignore SIGINT: on Ctrl-C the driver stops submitting, lets
-the few trials in flight finish (each takes well under a second), and the CLI says how to resume.
+Local workers write each finished trial themselves (the optional .rrd, then the MCAP atomically) and return
+a small summary; the driver only counts. Ray workers share no file system with the driver: they return the
+trial's encoded files and the driver commits them (`commit`). Either way `run` does the rest alike: resume,
+progress, the stop after MAX_UNWRITTEN unwritten trials in a row, Ctrl-C. Workers ignore SIGINT: on Ctrl-C
+the driver stops submitting, lets the few trials in flight finish (each takes well under a second), and the
+CLI says how to resume.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import signal
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,9 +26,11 @@ from scooplab.protocol import Protocol, TrialSpec, loads
 from scooplab.runner import run_dir as rd
 
 RERUN_MODES = ("all", "failures", "none")
+EXECUTORS = ("local", "ray")
 UNWRITTEN = "unwritten"  # a trial whose file could not be committed: not finished, re-run on resume
 MAX_UNWRITTEN = 5        # this many in a row (a full disk, a vanished RUN_DIR) stops the run
-REAL_TIME_SCENES = ("ddh_rig",)  # hardware (or its emulation): never in parallel
+MAX_WORKER_DEATHS = 3    # this many trials that kill their worker process (each recorded as an error) stop it
+REAL_TIME_SCENES = ("ddh_rig",)  # hardware (or its emulation): never in parallel, never on a cluster
 RERUN_RATE_HZ = 50.0  # viewing rate of the per-trial .rrd; the MCAP keeps the full control rate
 
 
@@ -38,9 +44,17 @@ class RunResult:
     notes: list[str] = field(default_factory=list)
 
 
-def execute_trial(protocol: Protocol, spec: TrialSpec, run_dir: Path, rerun: str) -> dict:
-    """Run one trial and commit its files. Returns {"trial_id", "outcome", "reason", "wall_time_s"}."""
-    from scooplab.log.mcap_io import write_trial
+class ExecutorError(Exception):
+    """The executor cannot run this protocol here (a missing extra, a real-time scene, no cluster); one line."""
+
+
+class ExecutorLost(Exception):
+    """The executor failed during the run (a worker process died, the cluster went away); one line."""
+
+
+def run_and_record(protocol: Protocol, spec: TrialSpec, rerun: str, rrd_path: Path):
+    """Run one trial, write its Rerun recording to `rrd_path` if `rerun` asks for one, return its TrialLog
+    (with "rerun_error" in its meta if the recording failed: the viewer file is optional, the MCAP the record)."""
     from scooplab.runner.trial import run_trial
 
     log = run_trial(protocol, spec)
@@ -48,13 +62,34 @@ def execute_trial(protocol: Protocol, spec: TrialSpec, run_dir: Path, rerun: str
         try:
             from scooplab.log.rerun_io import write_rrd
 
-            write_rrd(rd.trial_path(run_dir, spec.trial_id, ".rrd"), log, max_rate_hz=RERUN_RATE_HZ)
-        except Exception as e:  # the viewer file is optional; the MCAP is the record
+            write_rrd(rrd_path, log, max_rate_hz=RERUN_RATE_HZ)
+        except Exception as e:
             log.meta["rerun_error"] = f"{type(e).__name__}: {e}"
-    write_trial(rd.trial_path(run_dir, spec.trial_id), log)  # last: its presence means "finished"
+    return log
+
+
+def summary(log) -> dict:
+    """What a worker reports to the driver: {"trial_id", "outcome", "reason", "wall_time_s"}."""
     m = log.meta
-    return {"trial_id": spec.trial_id, "outcome": m["outcome"], "reason": m["reason"],
+    return {"trial_id": m["trial_id"], "outcome": m["outcome"], "reason": m["reason"],
             "wall_time_s": m["wall_time_s"]}
+
+
+def execute_trial(protocol: Protocol, spec: TrialSpec, run_dir: Path, rerun: str) -> dict:
+    """Run one trial and commit its files (a local worker, which sees RUN_DIR). Returns its `summary`."""
+    from scooplab.log.mcap_io import write_trial
+
+    log = run_and_record(protocol, spec, rerun, rd.trial_path(run_dir, spec.trial_id, ".rrd"))
+    write_trial(rd.trial_path(run_dir, spec.trial_id), log)  # last: its presence means "finished"
+    return summary(log)
+
+
+def commit(run_dir: Path, trial_id: str, mcap: bytes, rrd: bytes | None) -> None:
+    """Commit a trial encoded elsewhere (a Ray worker): as `execute_trial` does, the .rrd first, then the MCAP
+    (its presence means "finished"), each atomically. Raises OSError if a file cannot be written."""
+    if rrd is not None:
+        rd.write_atomic(rd.trial_path(run_dir, trial_id, ".rrd"), rrd)
+    rd.write_atomic(rd.trial_path(run_dir, trial_id), mcap)
 
 
 # -- worker processes ------------------------------------------------------------------------------
@@ -67,7 +102,10 @@ def _init_worker(text: bytes, path: str, run_dir: str, rerun: str) -> None:
 
 
 def _work(spec: TrialSpec) -> dict:
-    return execute_trial(_WORKER["protocol"], spec, _WORKER["run_dir"], _WORKER["rerun"])
+    try:
+        return execute_trial(_WORKER["protocol"], spec, _WORKER["run_dir"], _WORKER["rerun"])
+    except (OSError, LogError) as e:  # the trial ran but its file could not be committed (disk full ...):
+        return _unwritten(spec, e)    # told as text (an exception the driver fails to unpickle breaks the pool)
 
 
 def _in_process(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str) -> Iterator[dict]:
@@ -83,69 +121,203 @@ def _in_process(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun:
         close_plants()
 
 
+def _new_pool(ctx, workers: int, protocol: Protocol, run_dir: Path, rerun: str) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
+                               initargs=(protocol.text, str(protocol.path), str(run_dir), rerun))
+
+
+def _unwritten(spec: TrialSpec, e: Exception) -> dict:
+    """The summary of a trial that ran but whose file could not be committed (disk full ...)."""
+    return {"trial_id": spec.trial_id, "outcome": UNWRITTEN, "reason": f"{type(e).__name__}: {e}"}
+
+
 def _pooled(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str, workers: int
             ) -> Iterator[dict]:
+    """The local process pool. A worker that dies (a segfault, os._exit, the OOM killer) breaks the pool and
+    fails every trial then in flight: those are run again one at a time (`_isolated`), which tells the trial
+    that kills its worker from those that died with it, then a fresh pool takes the rest."""
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     ctx = multiprocessing.get_context(method)
-    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                             initargs=(protocol.text, str(protocol.path), str(run_dir), rerun)) as pool:
-        queue = iter(todo)
-        running: dict = {}
+    queue = iter(todo)
+    deaths: list[str] = []
+    while True:
+        broken: list[TrialSpec] = []  # the trials in flight when a worker died
+        with _new_pool(ctx, workers, protocol, run_dir, rerun) as pool:
+            running: dict = {}
 
-        def refill():
-            # A few tasks per worker in flight: enough to hide the hand-off, few enough that Ctrl-C
-            # leaves little to wait for.
-            for spec in queue:
-                running[pool.submit(_work, spec)] = spec
-                if len(running) >= 3 * workers:
-                    break
+            def refill(pool=pool, running=running, broken=broken):
+                # A few tasks per worker in flight: enough to hide the hand-off, few enough that Ctrl-C
+                # leaves little to wait for.
+                for spec in queue:
+                    try:
+                        running[pool.submit(_work, spec)] = spec
+                    except BrokenProcessPool:  # a worker died since the last wait
+                        broken.append(spec)
+                        return
+                    if len(running) >= 3 * workers:
+                        break
 
-        refill()
-        while running:
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
-            for fut in done:
-                spec = running.pop(fut)
-                try:
-                    yield fut.result()
-                except BrokenProcessPool:
-                    raise
-                except Exception as e:  # the trial ran but its file could not be committed (disk full ...)
-                    yield {"trial_id": spec.trial_id, "outcome": UNWRITTEN, "reason": f"{type(e).__name__}: {e}"}
             refill()
+            while running:
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    spec = running.pop(fut)
+                    try:
+                        yield fut.result()
+                    except BrokenProcessPool:
+                        broken.append(spec)
+                    except Exception as e:  # the trial ran but its file could not be committed (disk full ...)
+                        yield _unwritten(spec, e)
+                if broken:  # the pool is unusable: the others in flight finished before it broke, or fail with it
+                    for fut, spec in running.items():
+                        try:
+                            yield fut.result()
+                        except BrokenProcessPool:
+                            broken.append(spec)
+                        except Exception as e:
+                            yield _unwritten(spec, e)
+                    break
+                refill()
+        if not broken:
+            return
+        rd.clear_partials(run_dir)  # what the dead pool's workers were writing (none of them runs now)
+        yield from _isolated(ctx, protocol, broken, run_dir, rerun, deaths)
 
+
+def _isolated(ctx, protocol: Protocol, specs: list[TrialSpec], run_dir: Path, rerun: str, deaths: list[str]
+              ) -> Iterator[dict]:
+    """Run `specs` one at a time in a one-worker pool. A trial whose worker dies again is recorded as an error
+    (`_record_death`) and the worker replaced; MAX_WORKER_DEATHS such trials in one run stop it (ExecutorLost)."""
+    specs = list(specs)
+    while specs:
+        died = None
+        with _new_pool(ctx, 1, protocol, run_dir, rerun) as pool:
+            try:
+                pid = pool.submit(os.getpid).result()
+            except BrokenProcessPool:
+                raise ExecutorLost("the worker processes die as they start (see the messages above)") from None
+            while specs:
+                spec = specs.pop(0)
+                try:
+                    yield pool.submit(_work, spec).result()
+                except BrokenProcessPool as e:
+                    if e.__cause__ is not None:  # no worker died: the driver could not read what it sent back
+                        cause = str(e.__cause__).strip().splitlines()[-1]
+                        raise ExecutorLost(f"the process pool broke on {spec.trial_id} ({cause})") from None
+                    died = spec, _exit_status(pool, pid)
+                    break
+                except Exception as e:
+                    yield _unwritten(spec, e)
+        if died is not None:
+            deaths.append(died[0].trial_id)
+            yield _record_death(protocol, died[0], run_dir, died[1])
+            if len(deaths) >= MAX_WORKER_DEATHS:
+                raise ExecutorLost(f"stopped: {len(deaths)} trial(s) killed their worker process "
+                                   f"({', '.join(deaths)}; each recorded as an error)")
+
+
+def _exit_status(pool: ProcessPoolExecutor, pid: int) -> str:
+    """How worker `pid` of a broken pool ended: "killed by SIGSEGV", "exit code 3" (best effort: the
+    executor's process table and thread are private)."""
+    proc = (getattr(pool, "_processes", None) or {}).get(pid)
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None:  # it reaps the workers: reading an exit status beside it races (a forkserver
+        manager.join(5.0)    # worker's status can be read once; the loser of the race sees 255)
+    code = None
+    if proc is not None:
+        proc.join(1.0)
+        code = proc.exitcode
+    if code is None:
+        return "how is unknown"
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
+def _record_death(protocol: Protocol, spec: TrialSpec, run_dir: Path, how: str) -> dict:
+    """Commit an error log for a trial that killed its worker twice (in the pool, then alone): the trial is
+    finished, with outcome "error" and the reason, and the run goes on without it."""
+    from scooplab.log.mcap_io import write_trial
+    from scooplab.runner.trial import error_log
+
+    reason = f"the worker process died running this trial ({how}), in the pool and again alone"
+    try:
+        write_trial(rd.trial_path(run_dir, spec.trial_id), error_log(protocol, spec, reason))
+    except (OSError, LogError) as e:
+        return _unwritten(spec, e)
+    return {"trial_id": spec.trial_id, "outcome": "error", "reason": reason, "wall_time_s": 0.0,
+            "note": f"{spec.trial_id}: {reason}; recorded as an error"}
 
 def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: int | None = None,
-        rerun: str = "all", on_progress: Callable[[dict, RunResult], None] | None = None,
+        rerun: str = "all", executor: str = "local", address: str | None = None,
+        on_progress: Callable[[dict, RunResult], None] | None = None,
         on_start: Callable[[RunResult, int], None] | None = None) -> RunResult:
     """Run every pending trial of `protocol` into `run_dir` (resuming what is there).
 
     Args:
-        workers: processes; None = one per core; 1 = in this process.
+        workers: local: processes; None = one per core; 1 = in this process. ray: the CPUs of the local Ray
+            instance it starts (None = all); not allowed with `address`.
         reps: override every condition's repetitions.
         rerun: which trials get a Rerun recording: all | failures | none.
+        executor: "local" (this machine's processes) or "ray" (Ray tasks; needs the ray extra).
+        address: ray only: the cluster to join (`ray.init(address=...)`: "auto", "ray://HOST:10001");
+            None starts a local Ray instance for the run.
         on_progress: called after each finished trial with its summary and the running result.
         on_start: called once with the result so far and the number of trials to run.
+
+    Raises:
+        ExecutorError: the executor cannot run here (ray missing, a real-time scene on Ray, no cluster).
     """
     if rerun not in RERUN_MODES:
         raise ValueError(f"rerun must be one of {RERUN_MODES}")
+    if executor not in EXECUTORS:
+        raise ValueError(f"executor must be one of {EXECUTORS}")
+    if executor == "ray":
+        from scooplab.runner import ray_executor
+
+        ray_executor.check(protocol, workers=workers, address=address)  # before anything is written
+    elif address is not None:
+        raise ExecutorError("--address applies to the Ray executor only (--executor ray)")
     rd.prepare(run_dir, protocol, reps)
     specs = protocol.trials(reps)
     todo, done, notes = rd.pending(run_dir, specs)
     result = RunResult(run_dir, len(specs), done, notes=notes)
+    cpus = workers
     workers = workers or os.cpu_count() or 1
     workers = max(1, min(workers, len(todo) or 1))
     if protocol.scene in REAL_TIME_SCENES:  # one rig: its trials run one after another, in this process
         workers = 1
-    if on_start:
-        on_start(result, len(todo))
-    results = (_in_process(protocol, todo, run_dir, rerun) if workers == 1
-               else _pooled(protocol, todo, run_dir, rerun, workers))
+    with ExitStack() as stack:
+        if executor == "ray" and todo:  # connect (or start a local Ray) first: the bar's clock starts with the trials
+            try:
+                session = stack.enter_context(ray_executor.session(address, cpus))
+            except KeyboardInterrupt:
+                result.interrupted = True
+                return result
+            results = session.results(protocol, todo, run_dir, rerun)
+        elif workers == 1 or not todo:
+            results = _in_process(protocol, todo, run_dir, rerun)
+        else:
+            results = _pooled(protocol, todo, run_dir, rerun, workers)
+        if on_start:
+            on_start(result, len(todo))
+        _consume(results, result, on_progress)
+    return result
+
+
+def _consume(results: Iterator[dict], result: RunResult, on_progress) -> None:
+    """Count the executor's summaries into `result`: progress, the MAX_UNWRITTEN stop, Ctrl-C, a lost executor."""
     unwritten_in_a_row = 0
     try:
         for summary in results:
             result.counts[summary["outcome"]] = result.counts.get(summary["outcome"], 0) + 1
             if on_progress:
                 on_progress(summary, result)
+            if summary.get("note"):
+                result.notes.append(summary["note"])
             if summary["outcome"] != UNWRITTEN:
                 unwritten_in_a_row = 0
                 continue
@@ -157,11 +329,14 @@ def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: 
                 results.close()
                 break
     except KeyboardInterrupt:
-        # Leaving the pool's context waits for the few trials in flight (their files are written by the
-        # workers, so nothing finished is lost); an interrupted in-process trial leaves only a temp file.
+        # Closing the executor waits for the few trials in flight and commits them (local workers write their
+        # own files; the Ray executor commits those that come back), so nothing finished is lost; an
+        # interrupted in-process trial leaves only a temp file.
         result.interrupted = True
         results.close()
     except BrokenProcessPool as e:
         result.interrupted = True
         result.notes.append(f"a worker process died ({e}); finished trials are kept: run again to resume")
-    return result
+    except ExecutorLost as e:
+        result.interrupted = True
+        result.notes.append(f"{e}; finished trials are kept: run again to resume")

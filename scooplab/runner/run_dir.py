@@ -14,9 +14,11 @@ exactly the trials that are not finished.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
+import threading
 import time
 from pathlib import Path
 
@@ -47,6 +49,33 @@ def trial_path(run_dir: Path, trial_id: str, suffix: str = ".mcap") -> Path:
     return run_dir / "trials" / f"{stem}{suffix}"
 
 
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write `data` to `path` as `write_trial` writes a trial: to `.<name>.tmp-<pid>-<thread>` beside it (the
+    name `pending` clears), flushed and fsynced, `os.replace`d onto `path`, the directory fsynced. A failure
+    never leaves a partial file at `path`; it raises OSError."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{threading.get_ident()}")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise
+    try:
+        fd = os.open(path.parent, os.O_RDONLY)
+    except OSError:  # Windows: directories cannot be opened; the rename is still atomic
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 def prepare(run_dir: Path, protocol: Protocol, reps: int | None) -> None:
     """Create the layout, or check that an existing run directory holds this same protocol."""
     digest = hashlib.sha256(protocol.text).hexdigest()
@@ -71,6 +100,13 @@ def prepare(run_dir: Path, protocol: Protocol, reps: int | None) -> None:
         os.replace(tmp, manifest)
 
 
+def clear_partials(run_dir: Path) -> None:
+    """Remove the temporary files of interrupted writes (`.<name>.tmp-...`, `.<stem>....rrd.tmp`): partial by
+    construction, their trials not finished. Only while nothing writes into the run."""
+    for tmp in (run_dir / "trials").glob(".*.tmp*"):
+        tmp.unlink(missing_ok=True)
+
+
 def pending(run_dir: Path, specs: list[TrialSpec]) -> tuple[list[TrialSpec], int, list[str]]:
     """The trials still to run, how many are finished, and notes on files set aside.
 
@@ -79,8 +115,7 @@ def pending(run_dir: Path, specs: list[TrialSpec]) -> tuple[list[TrialSpec], int
     """
     trials = run_dir / "trials"
     notes: list[str] = []
-    for tmp in trials.glob(".*.tmp*"):
-        tmp.unlink(missing_ok=True)
+    clear_partials(run_dir)
     todo, done = [], 0
     for spec in specs:
         path = trial_path(run_dir, spec.trial_id)
@@ -94,6 +129,9 @@ def pending(run_dir: Path, specs: list[TrialSpec]) -> tuple[list[TrialSpec], int
         quarantine = trials / "quarantine"
         quarantine.mkdir(exist_ok=True)
         dest = quarantine / f"{path.name}.{int(time.time())}"
+        k = 1
+        while dest.exists():  # the same trial set aside twice within a second: keep both
+            dest, k = quarantine / f"{path.name}.{int(time.time())}-{k}", k + 1
         os.replace(path, dest)
         notes.append(f"{path.name}: {reason}; moved to {dest} and re-run")
         todo.append(spec)

@@ -21,7 +21,7 @@ import numpy as np
 from scooplab import controllers, outcome, sim
 from scooplab.log.provenance import provenance
 from scooplab.log.recorder import Recorder
-from scooplab.log.trial_log import POSE_SUFFIXES, TrialLog
+from scooplab.log.trial_log import POSE_SUFFIXES, Event, TrialLog
 from scooplab.protocol import Protocol, TrialSpec
 
 POSE_RATE_HZ = 100.0  # body poses for the 3D views; the numeric channels keep the full control rate
@@ -106,7 +106,18 @@ def run_trial(protocol: Protocol, spec: TrialSpec) -> TrialLog:
     assert verdict is not None
     if rec is not None:
         rec.event(tick, "outcome", {"outcome": verdict[0], "reason": verdict[1]})
-    meta = {
+    meta = trial_meta(protocol, spec, params, drawn, verdict, tick)
+    log = rec.finish(meta, bodies, {"protocol.toml": protocol.text})
+    meta.update(summarise(log))
+    meta["wall_time_s"] = time.perf_counter() - wall0
+    return log
+
+
+def trial_meta(protocol: Protocol, spec: TrialSpec, params: dict[str, Any], drawn: dict[str, float],
+               verdict: tuple[str, str], tick: int) -> dict[str, Any]:
+    """The metadata every trial log carries (identity, parameters, outcome, physics, provenance)."""
+    dt = protocol.physics.control_timestep_s
+    return {
         "trial_id": spec.trial_id, "protocol_name": protocol.name, "paper": protocol.paper,
         "scene": protocol.scene, "controller": spec.controller, "condition": spec.condition,
         "rep": spec.rep, "seed": spec.seed, "params": params, "noise": drawn,
@@ -118,9 +129,16 @@ def run_trial(protocol: Protocol, spec: TrialSpec) -> TrialLog:
         "criterion": protocol.criterion, "n_ticks": tick + 1, "sim_time_s": tick * dt,
         **provenance(),
     }
-    log = rec.finish(meta, bodies, {"protocol.toml": protocol.text})
-    meta.update(summarise(log))
-    meta["wall_time_s"] = time.perf_counter() - wall0
+
+
+def error_log(protocol: Protocol, spec: TrialSpec, reason: str) -> TrialLog:
+    """The log of a trial that produced none of its own (its worker process died): outcome "error" and
+    `reason`, the trial's identity and parameters, no channels. Written by the driver in its place."""
+    params, drawn, _ = trial_params(protocol, spec)
+    log = Recorder({}, 1, protocol.physics.control_timestep_s).finish(
+        trial_meta(protocol, spec, params, drawn, ("error", reason), 0), [], {"protocol.toml": protocol.text})
+    log.events.append(Event(tick=0, time_s=0.0, kind="outcome", detail={"outcome": "error", "reason": reason}))
+    log.meta.update(summarise(log), n_ticks=0, wall_time_s=0.0)
     return log
 
 
