@@ -19,10 +19,9 @@ Examples are derandomized (CI reproduces them) and no hypothesis database is wri
 from __future__ import annotations
 
 import io
-import signal
 import struct
 import zlib
-from contextlib import contextmanager, suppress
+from contextlib import suppress
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +34,7 @@ from scooplab.log import mcap_format as fmt
 from scooplab.log.mcap_io import LogError, channel_frames, check_trial, encode_trial, read_meta, read_trial
 from scooplab.log.mcap_scan import iter_records
 from scooplab.log.trial_log import Channel, TrialLog
+from tests.fuzz_helpers import time_limit
 from tests.mcap_samples import assert_same_log
 
 LIMIT_S = 1.0  # per call; a good golden file reads in ~5 ms, a corrupt one is refused sooner
@@ -46,28 +46,6 @@ def fuzz(max_examples: int):
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
-class Hang(BaseException):
-    """Raised by `time_limit`: a BaseException, so that the reader's broad `except Exception` cannot turn a
-    hang into a LogError."""
-
-
-@contextmanager
-def time_limit(cpu_s: float):
-    """Raise Hang after `cpu_s` of this process's CPU time (so that a loaded machine does not trip it), or
-    after ten times that of wall time (a hang that waits rather than spins)."""
-    def expire(signum, frame):
-        raise Hang(f"took more than {cpu_s} s of CPU time, or {10 * cpu_s} s")
-
-    previous = {sig: signal.signal(sig, expire) for sig in (signal.SIGPROF, signal.SIGALRM)}
-    signal.setitimer(signal.ITIMER_PROF, cpu_s)
-    signal.setitimer(signal.ITIMER_REAL, 10 * cpu_s)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_PROF, 0)
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 # ------------------------------------------------------------------------------------------ the corpus

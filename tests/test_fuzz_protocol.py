@@ -17,9 +17,7 @@ import functools
 import math
 import os
 import re
-import signal
 import tomllib
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +30,7 @@ from scooplab import controllers, outcome, sim
 from scooplab.cli import main
 from scooplab.protocol import MAX_COMBINATIONS, MAX_TRIALS, PAPERS, Protocol, ProtocolError, all_params, load, loads
 from scooplab.runner.run_dir import default_run_dir, trial_path
+from tests.fuzz_helpers import time_limit
 
 # CPU seconds per parse: most take milliseconds, the largest valid ones (2,000 scooping set points to check)
 # ~1 s, the inputs that hung before the fixes minutes
@@ -46,27 +45,6 @@ def fuzz(max_examples: int):
                                            HealthCheck.large_base_example])
 
 
-class Hang(BaseException):
-    """Raised by `time_limit`: a BaseException, so that no `except Exception` under test can swallow it."""
-
-
-@contextmanager
-def time_limit(cpu_s: float):
-    """Raise Hang after `cpu_s` of this process's CPU time (so that a loaded machine does not trip it), or
-    after ten times that of wall time (a hang that waits rather than spins)."""
-    def expire(signum, frame):
-        raise Hang(f"took more than {cpu_s} s of CPU time, or {10 * cpu_s} s")
-
-    previous = {sig: signal.signal(sig, expire) for sig in (signal.SIGPROF, signal.SIGALRM)}
-    signal.setitimer(signal.ITIMER_PROF, cpu_s)
-    signal.setitimer(signal.ITIMER_REAL, 10 * cpu_s)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_PROF, 0)
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 # ------------------------------------------------------------------------------------------ rendering TOML

@@ -200,6 +200,17 @@ def write_trial(path: Path | str, log: TrialLog, **options: Any) -> int:
     """
     path = Path(path)
     parts = encode_trial(log, path=path, **options)
+    try:
+        write_atomic(path, parts)
+    except OSError as e:
+        raise LogError(path, f"cannot write: {e.strerror or e}") from e
+    return sum(len(p) for p in parts)
+
+
+def write_atomic(path: Path, parts) -> None:
+    """Write the byte strings `parts` to `path` as one file, atomically: to `.<name>.tmp-<pid>-<thread>` beside
+    it (the name a run directory's `pending` clears), flushed and fsynced, `os.replace`d onto `path`, the
+    directory fsynced. A failure never leaves a partial file at `path`; it raises OSError."""
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{threading.get_ident()}")
     try:
         with open(tmp, "wb") as f:
@@ -207,14 +218,11 @@ def write_trial(path: Path | str, log: TrialLog, **options: Any) -> int:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException as e:
+    except BaseException:
         with suppress(OSError):
             tmp.unlink(missing_ok=True)
-        if isinstance(e, OSError):
-            raise LogError(path, f"cannot write: {e.strerror or e}") from e
         raise
     _fsync_dir(path.parent)
-    return sum(len(p) for p in parts)
 
 
 def _fsync_dir(directory: Path) -> None:

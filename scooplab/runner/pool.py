@@ -240,14 +240,20 @@ def _exit_status(pool: ProcessPoolExecutor, pid: int) -> str:
 def _record_death(protocol: Protocol, spec: TrialSpec, run_dir: Path, how: str) -> dict:
     """Commit an error log for a trial that killed its worker twice (in the pool, then alone): the trial is
     finished, with outcome "error" and the reason, and the run goes on without it."""
+    return record_crash(protocol, spec, run_dir,
+                        f"the worker process died running this trial ({how}), in the pool and again alone")
+
+
+def record_crash(protocol: Protocol, spec: TrialSpec, run_dir: Path, reason: str, unwritten=None) -> dict:
+    """Commit an error log with `reason` for a trial that kills the worker running it (any executor); a file
+    that cannot be committed gives `unwritten(spec, error)` (default `_unwritten`)."""
     from scooplab.log.mcap_io import write_trial
     from scooplab.runner.trial import error_log
 
-    reason = f"the worker process died running this trial ({how}), in the pool and again alone"
     try:
         write_trial(rd.trial_path(run_dir, spec.trial_id), error_log(protocol, spec, reason))
     except (OSError, LogError) as e:
-        return _unwritten(spec, e)
+        return (unwritten or _unwritten)(spec, e)
     return {"trial_id": spec.trial_id, "outcome": "error", "reason": reason, "wall_time_s": 0.0,
             "note": f"{spec.trial_id}: {reason}; recorded as an error"}
 

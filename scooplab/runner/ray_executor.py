@@ -163,17 +163,8 @@ def _protocol(text: bytes, path: str) -> Protocol:
 def _record_crash(protocol: Protocol, spec: TrialSpec, run_dir: Path) -> dict:
     """Commit an error log for a trial whose Ray worker died on each of its tries (as the local pool records a
     trial that kills its worker): the trial is finished, with outcome "error", and the run goes on without it."""
-    from scooplab.log.mcap_io import LogError, write_trial
-    from scooplab.runner import run_dir as rd
-    from scooplab.runner.trial import error_log
-
     reason = f"the Ray worker process died running this trial, on each of its {1 + MAX_RETRIES} tries"
-    try:
-        write_trial(rd.trial_path(run_dir, spec.trial_id), error_log(protocol, spec, reason))
-    except (OSError, LogError) as e:
-        return _unwritten(spec, e)
-    return {"trial_id": spec.trial_id, "outcome": "error", "reason": reason, "wall_time_s": 0.0,
-            "note": f"{spec.trial_id}: {reason}; recorded as an error"}
+    return pool.record_crash(protocol, spec, run_dir, reason, _unwritten)
 
 
 def _unwritten(spec: TrialSpec, e: BaseException) -> dict:

@@ -14,11 +14,9 @@ exactly the trials that are not finished.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import os
-import threading
 import time
 from pathlib import Path
 
@@ -50,30 +48,11 @@ def trial_path(run_dir: Path, trial_id: str, suffix: str = ".mcap") -> Path:
 
 
 def write_atomic(path: Path, data: bytes) -> None:
-    """Write `data` to `path` as `write_trial` writes a trial: to `.<name>.tmp-<pid>-<thread>` beside it (the
-    name `pending` clears), flushed and fsynced, `os.replace`d onto `path`, the directory fsynced. A failure
-    never leaves a partial file at `path`; it raises OSError."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{threading.get_ident()}")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink(missing_ok=True)
-        raise
-    try:
-        fd = os.open(path.parent, os.O_RDONLY)
-    except OSError:  # Windows: directories cannot be opened; the rename is still atomic
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+    """Write `data` to `path` as `write_trial` writes a trial (`scooplab.log.mcap_write.write_atomic`): a
+    failure never leaves a partial file at `path`; it raises OSError."""
+    from scooplab.log.mcap_write import write_atomic as write_parts
+
+    write_parts(path, [data])
 
 
 def prepare(run_dir: Path, protocol: Protocol, reps: int | None) -> None:
