@@ -64,6 +64,9 @@ class ProtocolError(Exception):
         shown = key if key.isprintable() and len(key) <= 100 else _show(key)
         super().__init__(f"{where}: {shown + ': ' if key else ''}{message}")
 
+    def __reduce__(self):  # rebuilt from its parts (the default passes the one-line text to __init__)
+        return type(self), (self.path, self.message, self.key, self.line)
+
 
 _REPR = reprlib.Repr()
 _REPR.maxstring = _REPR.maxother = 60

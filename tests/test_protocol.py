@@ -126,3 +126,12 @@ def test_shipped_protocols_are_valid():
               for name in ("tactile/table1.toml", "tactile/fig3.toml", "tactile/quick.toml")}
     assert counts["tactile/table1.toml"] == 13 * 3 * 4 * 100
     assert counts["tactile/quick.toml"] < 1000
+
+
+def test_a_protocol_error_survives_pickling():
+    # errors cross process boundaries (pool and Ray workers): rebuilt from their parts, the same one line
+    import pickle
+
+    e = ProtocolError("p.toml", "expected a number", "defaults.offset_mm", 7)
+    f = pickle.loads(pickle.dumps(e))
+    assert (str(f), f.key, f.line) == (str(e), "defaults.offset_mm", 7)

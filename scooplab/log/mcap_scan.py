@@ -42,7 +42,8 @@ from .mcap_format import (
     CorruptMcap,
 )
 
-MAX_CHUNK_BYTES = 1 << 30  # refuse to inflate a (corrupt) chunk claiming more than this
+MAX_CHUNK_BYTES = 1 << 26  # refuse to inflate a (corrupt) chunk claiming more than this: 64x the writer's 1 MiB
+# chunks; at 1 GiB an 8 kB zstd bomb inflated to 256 MB in 0.16 s (the fuzz tests)
 
 
 def iter_records(buf: bytes | memoryview, start: int, end: int) -> Iterator[tuple[int, int, int]]:
