@@ -53,6 +53,7 @@ def test_reads_writes_and_verified_writes(emu, board):
     assert board.read_bool("axis1.config.enable_watchdog") is False
     board.write("axis0.controller.config.pos_gain", 37.5)
     assert board.read_float("axis0.controller.config.pos_gain") == 37.5
+    assert board.read_floats(["vbus_voltage", "axis0.controller.config.pos_gain"]) == [24.0, 37.5]  # pipelined
     assert board.write_verified("axis0.controller.config.input_filter_bandwidth", 123.456789) == "123.45678"  # float32
     assert board.write_verified("axis1.config.enable_watchdog", True) == "1"
     with pytest.raises(AsciiProtocolError, match="9-character"):

@@ -68,6 +68,11 @@ class OdriveAscii:
         cmd = ap.cmd_read(path)
         return ap.parse_float(self.link.request(cmd, timeout_s=timeout_s), cmd)
 
+    def read_floats(self, paths: list[str], *, timeout_s: float | None = None) -> list[float]:
+        """Several ``r path`` pipelined in one round trip."""
+        cmds = [ap.cmd_read(p) for p in paths]
+        return [ap.parse_float(t, c) for t, c in zip(self.link.exchange(cmds, timeout_s=timeout_s), cmds, strict=True)]
+
     def read_int(self, path: str, *, timeout_s: float | None = None) -> int:
         cmd = ap.cmd_read(path)
         return ap.parse_int(self.link.request(cmd, timeout_s=timeout_s), cmd)

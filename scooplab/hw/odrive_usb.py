@@ -207,6 +207,10 @@ class OdriveUsb:
     def read_float(self, path: str, *, timeout_s: float | None = None) -> float:
         return float(self._read(path, timeout_s))
 
+    def read_floats(self, paths: list[str], *, timeout_s: float | None = None) -> list[float]:
+        """Several reads, each under its own deadline (USB has no pipelining to gain)."""
+        return [self.read_float(p, timeout_s=timeout_s) for p in paths]
+
     def read_int(self, path: str, *, timeout_s: float | None = None) -> int:
         value = self._read(path, timeout_s)
         if isinstance(value, float):

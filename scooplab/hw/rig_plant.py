@@ -47,7 +47,7 @@ from scooplab.sim.ddh_scoop import OBS_FIELDS, SHARED_DEFAULTS
 AXES = ("L0", "L1", "R0", "R1")
 TRUTH_FIELDS = ("loop_dt_s", "loop_late_s", "axis_errors", "arm_kicks", "vbus_L_v", "vbus_R_v", "L0.iq_a", "L1.iq_a",
                 "R0.iq_a", "R1.iq_a")
-SLOW_EVERY = 10  # bus voltages and motor currents every 10th tick (50 Hz at 500 Hz): 6 round trips of ~0.1 ms
+SLOW_EVERY = 10  # bus voltages and motor currents every 10th tick (50 Hz at 500 Hz): a round trip per board
 
 PARAMS: dict[str, Param] = {
     "rig": Param("", "the rig file (TOML, scooplab/hw/rig_config.py); empty with emulate = true: two emulated "
@@ -317,11 +317,11 @@ class RigPlant:
         if self.world is not None:
             self._read_world(obs["t"], world_truth, n_events)
         if self._k % SLOW_EVERY == 0:  # sampled, held in between (the log's truth channel)
-            for side in ("L", "R"):
-                board = self.hand.boards[side]
-                self._slow[f"vbus_{side}_v"] = board.read_float("vbus_voltage")
-                for i, name in enumerate(("L0", "L1") if side == "L" else ("R0", "R1")):
-                    self._slow[f"{name}.iq_a"] = board.read_float(f"axis{i}.motor.current_control.Iq_measured")
+            for side in ("L", "R"):  # one pipelined round trip per board
+                vbus, iq0, iq1 = self.hand.boards[side].read_floats(
+                    ["vbus_voltage"] + [f"axis{i}.motor.current_control.Iq_measured" for i in (0, 1)])
+                a0, a1 = ("L0", "L1") if side == "L" else ("R0", "R1")
+                self._slow.update({f"vbus_{side}_v": vbus, f"{a0}.iq_a": iq0, f"{a1}.iq_a": iq1})
         if self._armed and self._k % 50 == 0:  # every 0.1 s at 500 Hz: are the axes still in closed loop?
             dropped = [(side, i) for side in ("L", "R") for i in (0, 1)
                        if self.hand.boards[side].axes[i].current_state() != E.AXIS_STATE_CLOSED_LOOP_CONTROL]
