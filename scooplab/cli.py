@@ -68,7 +68,10 @@ def main():
                    "a local Ray.")
 @click.option("--report/--no-report", default=True, show_default=True,
               help="Print the report when the run is complete.")
-def run(protocol, run_dir, workers, reps, rerun, executor, address, report):
+@click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE",
+              help="Set a declared parameter for this run (repeatable; VALUE as in TOML, or a plain word). The "
+                   "derived protocol, not the file, is what the trials carry.")
+def run(protocol, run_dir, workers, reps, rerun, executor, address, report, assignments):
     """Run every trial of PROTOCOL (default: the embedded quick paper B protocol).
 
     Each finished trial is RUN_DIR/trials/<trial-id>.mcap (+ .rrd). Running the same command on the same
@@ -78,11 +81,12 @@ def run(protocol, run_dir, workers, reps, rerun, executor, address, report):
     Example:
       scooplab run protocols/tactile/table1.toml -o runs/t1 -j 2 --rerun failures
       scooplab run protocols/tactile/table1.toml -o runs/t1 --executor ray --address ray://head:10001
+      scooplab run protocols/tactile/quick.toml --set pad_friction=0.8 --set hold_s=0.5
     """
     from scooplab.runner import pool
     from scooplab.runner.run_dir import RunDirError, default_run_dir
 
-    proto = _load(protocol)
+    proto = _with_assignments(_load(protocol), assignments)
     run_dir = run_dir or default_run_dir(proto)
     click.echo(f"run directory: {run_dir}")
     signal.signal(signal.SIGTERM, _interrupt)  # a scheduler's stop ends the run as cleanly as Ctrl-C
@@ -112,6 +116,24 @@ def run(protocol, run_dir, workers, reps, rerun, executor, address, report):
         click.echo(f"report files: {run_dir / 'report'}")
 
 
+def _with_assignments(proto, assignments):
+    """The protocol with `--set NAME=VALUE` applied (validated like the file; one line and exit 2 if bad)."""
+    if not assignments:
+        return proto
+    from scooplab.derived import parse_assignment, with_values
+
+    values = {}
+    try:
+        for a in assignments:
+            name, value = parse_assignment(a)
+            values[name] = value
+        return with_values(proto, values)
+    except ValueError as e:
+        _fail(str(e))
+    except ProtocolError as e:
+        _fail(str(e))
+
+
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -119,8 +141,9 @@ def _interrupt(signum, frame):
 class _Progress:
     """A rich progress bar: done/total, ETA and the running success rate."""
 
-    def __init__(self):
+    def __init__(self, label: str = "trials", transient: bool = False, quiet_resume: bool = False):
         self._bar = None
+        self.label, self.transient, self.quiet_resume = label, transient, quiet_resume
 
     def start(self, result, n_todo: int):
         from rich.progress import (
@@ -132,11 +155,12 @@ class _Progress:
             TimeRemainingColumn,
         )
 
-        if result.already_done:
+        if result.already_done and not (self.quiet_resume and n_todo == 0):
             click.echo(f"resuming: {result.already_done} of {result.total} trials already finished")
-        self._bar = Progress(TextColumn("trials"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+        self.stop()
+        self._bar = Progress(TextColumn(self.label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                              TextColumn("eta"), TimeRemainingColumn(), TextColumn("{task.fields[rate]}"),
-                             transient=False)
+                             transient=self.transient)
         self._bar.start()
         self._task = self._bar.add_task("run", total=n_todo, rate="")
         self._t0 = time.perf_counter()
@@ -144,6 +168,8 @@ class _Progress:
     def update(self, summary, result):
         c = result.counts
         decided = c.get("success", 0) + c.get("failure", 0)
+        if self._bar is None:
+            return
         rate = f"success {100 * c.get('success', 0) / decided:.1f} %" if decided else ""
         if c.get("error"):
             rate += f", {c['error']} error"
@@ -152,6 +178,148 @@ class _Progress:
     def stop(self):
         if self._bar is not None:
             self._bar.stop()
+            self._bar = None
+
+
+def _study_options(f):
+    for opt in reversed([
+        click.argument("study_file", metavar="STUDY.toml", type=click.Path(path_type=Path)),
+        click.option("-o", "--out", "study_dir", type=click.Path(path_type=Path), default=None,
+                     help="Study directory (default: studies/<study-name>). Running the same command again "
+                          "resumes the study."),
+        click.option("-j", "--workers", type=click.IntRange(1, 512), default=None,
+                     help="Worker processes per evaluation (as for run)."),
+        click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True,
+                     help="Where an evaluation's trials run (as for run)."),
+        click.option("--address", default=None, metavar="ADDR", help="With --executor ray: the cluster to join."),
+        click.option("--budget", type=click.IntRange(1, 100_000), default=None,
+                     help="Override the study's budget (evaluations per search)."),
+        click.option("--reps", type=click.IntRange(1, 100_000), default=None,
+                     help="Override the study's repetitions per condition (for quick looks; a study begun "
+                          "with other repetitions needs its own -o)."),
+        click.option("--storage", default=None, metavar="URL",
+                     help="Optuna storage (default: sqlite:///STUDY_DIR/study.db); e.g. "
+                          "postgresql://user:pw@host/db to share one study between machines."),
+        click.option("--rerun", type=click.Choice(["all", "failures", "none"]), default="none", show_default=True,
+                     help="Which evaluation trials also get a Rerun recording."),
+    ]):
+        f = opt(f)
+    return f
+
+
+def _run_study(kind, study_file, study_dir, workers, executor, address, budget, reps, storage, rerun):
+    from scooplab.runner import pool
+    from scooplab.study import engine
+    from scooplab.study.spec import StudyError
+    from scooplab.study.spec import load as load_study
+
+    try:
+        spec = load_study(study_file)
+    except StudyError as e:
+        _fail(str(e))
+    if spec.kind != kind:
+        _fail(f"{study_file}: a {spec.kind} study: run it with scooplab {spec.kind}")
+    study_dir = study_dir or Path("studies") / spec.name
+    options = engine.StudyOptions(study_dir, storage, workers, executor, address, rerun, budget, reps)
+    progress = _Progress(label="  trials", transient=True, quiet_resume=True)
+    printer = _StudyPrinter(spec, progress)
+    study = engine.Study(spec, options, on_eval_start=printer.start, on_eval_end=printer.end,
+                         on_start=progress.start, on_progress=progress.update)
+    click.echo(f"study {spec.name} ({kind}, {spec.sampler}, budget {study.budget}"
+               f"{' per ' + spec.split + ' value' if spec.split else ''}): {study_dir}")
+    signal.signal(signal.SIGTERM, _interrupt)
+    interrupted = False
+    try:
+        study.run()
+    except KeyboardInterrupt:
+        interrupted = True
+    except (engine.StudyRunError, pool.ExecutorError) as e:
+        progress.stop()
+        _fail(str(e))
+    except Exception as e:  # the storage (a database URL that does not answer, a locked file)
+        progress.stop()
+        if type(e).__module__.startswith(("sqlalchemy", "optuna")):
+            _fail(f"the study's storage: {type(e).__name__}: {str(e).splitlines()[0][:300]}")
+        raise
+    finally:
+        progress.stop()
+    best = engine.write_best(spec, study_dir, engine.open_storage(study.storage_url))
+    if best is not None:
+        click.echo(f"best values: {best}  (scooplab run {best} for a full run of them)")
+    click.echo(f"report: scooplab report {study_dir}")
+    if interrupted:
+        click.echo("stopped before the end: run the same command again to resume", err=True)
+        sys.exit(130)
+
+
+class _StudyPrinter:
+    """One line per evaluation: its values, its objective, the best so far."""
+
+    def __init__(self, spec, progress):
+        self.spec, self.progress = spec, progress
+
+    def start(self, group, number, values):
+        from scooplab.study.engine import group_label
+
+        label = group_label(self.spec.split, group)
+        shown = ", ".join(f"{k}={_num(v)}" for k, v in values.items())
+        click.echo(f"{label + ' ' if label else ''}evaluation {number}: {shown}")
+
+    def end(self, ev, study):
+        self.progress.stop()
+        d = ev.detail
+        if self.spec.kind == "tune":
+            what = f"success {100 * ev.value:.1f} % ({d.get('successes')}/{d.get('trials')})"
+        else:
+            what = (f"deviance {ev.value:.2f} on {d.get('fit_rows')} fit rows "
+                    f"({d.get('fit_rows_within_15pp')} within 15 pp)")
+        try:
+            best = study.best_trial
+            best_txt = f"; best {_num(best.value)} (evaluation {best.user_attrs.get('eval_dir', best.number)})"
+        except ValueError:
+            best_txt = ""
+        state = " [pruned]" if ev.state == "pruned" else ""
+        click.echo(f"  -> {what}{state}, {ev.wall_time_s:.1f} s{best_txt}")
+
+
+def _num(v):
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+@main.command()
+@_study_options
+def tune(study_file, study_dir, workers, executor, address, budget, reps, storage, rerun):
+    """Search controller settings that maximise the success rate over the study's conditions.
+
+    Each evaluation is an ordinary run (STUDY_DIR/evals/NNNN) of the base protocol with the sampled values;
+    the study lives in Optuna's storage, and the same command resumes it. Several processes or machines
+    given one --storage work on one study together. The best values go to STUDY_DIR/best.toml.
+
+    \b
+    Example:
+      scooplab tune protocols/studies/tactile-fig3-tune.toml -j 2
+      scooplab tune protocols/studies/scooping-tune.toml --budget 4 --reps 2 -o studies/quick
+      scooplab report studies/tactile-fig3-tune
+    """
+    _run_study("tune", study_file, study_dir, workers, executor, address, budget, reps, storage, rerun)
+
+
+@main.command()
+@_study_options
+def calibrate(study_file, study_dir, workers, executor, address, budget, reps, storage, rerun):
+    """Fit the simulation's assumed constants to a reference table on the study's fit rows.
+
+    Minimises the binomial deviance (the G statistic of each fit row's 2x2 table, summed) between the
+    evaluation's outcomes and the reference (the paper's Table I or a run directory). Every other row is
+    held out: it never enters the objective. `scooplab run STUDY_DIR/best.toml` is the full run the
+    held-out claim rests on.
+
+    \b
+    Example:
+      scooplab calibrate protocols/studies/tactile-calibrate-small.toml -j 2
+      scooplab report studies/tactile-calibrate-small --format md
+    """
+    _run_study("calibrate", study_file, study_dir, workers, executor, address, budget, reps, storage, rerun)
 
 
 @main.group()

@@ -23,6 +23,10 @@ class Param:
         doc: meaning, unit and source or reasoning, in one sentence or two.
         lo, hi: inclusive bounds for numbers, or None.
         choices: allowed values for strings, or None.
+        evidence: what a physical constant rests on: "sourced" (a datasheet, the authors' files, a standard;
+            the doc gives the reference), "assumed" (the doc gives the reasoning, and lo .. hi is its plausible
+            range: the only kind a calibration may fit), "calibrated" (the doc names the study, its fit rows
+            and the range searched), or "" (a setting, not a physical constant, or not yet classified).
     """
 
     default: Any
@@ -30,6 +34,7 @@ class Param:
     lo: float | None = None
     hi: float | None = None
     choices: tuple[str, ...] | None = None
+    evidence: str = ""
 
     def check(self, value: Any) -> str | None:
         """None when `value` is acceptable, else what was expected (for an error message)."""

@@ -34,8 +34,8 @@ from .index import load_index
 from .scooping_data import fisher_p
 from .stats import format_p
 
-__all__ = ["ALPHA", "CompareError", "RunData", "check_runs", "compare", "compare_table", "comparison_pairs",
-           "default_labels", "load_runs"]
+__all__ = ["ALPHA", "CONDITION_KEYS", "CompareError", "RunData", "check_runs", "compare", "compare_table",
+           "comparison_pairs", "default_labels", "load_runs", "paper_conditions", "plain_key", "table1_conditions"]
 
 ALPHA = 0.05
 
@@ -122,6 +122,7 @@ def comparison_pairs(labels: Sequence[str], all_pairs: bool = False) -> list[tup
 
 # ------------------------------------------------------------------------------------------------ conditions
 _KEYS = {"B": ["offset_mm", "speed_m_s", "group", "delay_ms"], "A": ["row", "object", "method", "thumb_speed"]}
+CONDITION_KEYS = _KEYS  # per paper, the columns that name a Table I condition
 _COUNTS = ["successes", "n", "errors"]
 
 
@@ -178,6 +179,22 @@ def _scooping_paper() -> dict[tuple, tuple[int, int]]:
     ref = scooping_table1()
     return {(i + 1, r.object, r.method, r.thumb_speed or None): (int(r.successes), int(r.trials))
             for i, r in enumerate(ref.itertuples(index=False))}
+
+
+def table1_conditions(paper: str, trials: pd.DataFrame) -> pd.DataFrame:
+    """One run's Table I conditions (paper "A" or "B"): the condition's key columns (``CONDITION_KEYS``), then
+    successes, n (successes + failures) and errors (error and aborted trials)."""
+    return {"A": _scooping_conditions, "B": _tactile_conditions}[paper](trials)
+
+
+def paper_conditions(paper: str) -> dict[tuple, tuple[int, int]]:
+    """The paper's Table I: condition key tuple (in ``CONDITION_KEYS`` order) -> (successes, n)."""
+    return {"A": _scooping_paper, "B": _tactile_paper}[paper]()
+
+
+def plain_key(values) -> tuple:
+    """A condition's key values as the paper's table holds them (ints for whole numbers, None for NA)."""
+    return tuple(_plain(v) for v in values)
 
 
 def _holm(ps: list[float], alpha: float = ALPHA) -> int:

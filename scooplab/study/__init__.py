@@ -1,0 +1,7 @@
+"""Studies: `scooplab tune` (the best controller settings) and `scooplab calibrate` (the simulation's
+assumed constants fitted to a reference table on declared rows), one engine on Optuna.
+
+spec.py (study file -> StudySpec), engine.py (the Optuna loop; each evaluation an ordinary run),
+objective.py (success rate, binomial deviance), reference.py (Table I rows), best.py (best.toml),
+report.py (`scooplab report STUDY_DIR`).
+"""

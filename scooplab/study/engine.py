@@ -1,0 +1,455 @@
+"""The study engine: an Optuna study whose every evaluation is an ordinary scooplab run.
+
+    STUDY_DIR/
+      study.json               what the report needs: kind, paper, reference and fit rows, storage, groups
+      study.toml               a copy of the study file as run
+      study.db                 Optuna's RDB storage (SQLite), unless --storage names another
+      evals/[GROUP/]NNNN/      one run directory per evaluation (resumable like any run)
+      best.toml                the base protocol with the best values set (rewritten at the end of a session)
+
+An evaluation: the sampler's values go into a derived protocol (`scooplab.derived.derive`: the base with the
+values in [defaults], narrowed to the selected conditions), the runner runs it into evals/NNNN (pool or Ray,
+resume, progress), and the objective is computed from the run's logs (`scooplab.study.objective`). Trial
+ids do not depend on the values, so every evaluation draws the same seeds (common random numbers).
+
+Resume and sharing. The loop uses Optuna's ask-and-tell with a heartbeat of its own. An evaluation
+stopped by Ctrl-C, a kill -9 or a dead machine stays RUNNING in the storage; the next start on this host
+sees that its process is gone (or, for another host, that its heartbeat is stale: `GRACE_S`), fails it and
+enqueues it again with the same values (Optuna's RetryHeartbeatStaleTrialCallback); the retry keeps the
+first evaluation's number and directory, so the runner resumes the trials already there. The budget counts
+evaluations (a retried one once). Several processes, here or on other machines, share one study through
+one storage; each counts the evaluations finished and running before it asks for another, so at most one
+extra evaluation per process may start in a race.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import socket
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from scooplab.derived import Selection, derive
+from scooplab.protocol import Protocol, loads
+from scooplab.study.spec import StudySpec, split_values
+
+HEARTBEAT_S = 10   # a running evaluation's heartbeat in the storage
+GRACE_S = 60       # a heartbeat this old marks an evaluation of another host as dead
+
+
+class StudyRunError(Exception):
+    """The study cannot go on (another study's settings in this storage, an evaluation that failed); one line."""
+
+
+@dataclass
+class StudyOptions:
+    study_dir: Path
+    storage: str | None = None
+    workers: int | None = None
+    executor: str = "local"
+    address: str | None = None
+    rerun: str = "none"
+    budget: int | None = None
+    reps: int | None = None
+
+
+@dataclass
+class Evaluation:
+    """One finished (or pruned) evaluation, as the CLI prints it."""
+
+    group: Any
+    number: int
+    values: dict[str, Any]
+    value: float
+    state: str
+    detail: dict = field(default_factory=dict)
+    wall_time_s: float = 0.0
+
+
+def default_storage(study_dir: Path) -> str:
+    return f"sqlite:///{Path(study_dir).resolve() / 'study.db'}"
+
+
+def group_label(split: str | None, value: Any) -> str:
+    """A split group's name, e.g. "ball_speed_m_s=0.8044" ("" without a split)."""
+    if split is None:
+        return ""
+    return f"{split}={value:g}" if isinstance(value, float) else f"{split}={value}"
+
+
+def optuna_study_name(spec: StudySpec, group: Any) -> str:
+    label = group_label(spec.split, group)
+    return f"{spec.name}[{label}]" if label else spec.name
+
+
+def eval_dir(study_dir: Path, spec_split: str | None, group: Any, number: int) -> Path:
+    label = group_label(spec_split, group)
+    return Path(study_dir) / "evals" / (label or "") / f"{number:04d}"
+
+
+def open_storage(url: str):
+    """Optuna's RDB storage with the heartbeat and retry that resume relies on."""
+    import optuna
+    from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {}
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        warnings.simplefilter("ignore", FutureWarning)
+        return RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S,
+                          heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback())
+
+
+def make_sampler(spec: StudySpec):
+    import optuna
+
+    if spec.sampler == "random":
+        return optuna.samplers.RandomSampler(seed=spec.seed)
+    if spec.sampler == "grid":
+        return optuna.samplers.GridSampler({d.name: d.grid() for d in spec.space}, seed=spec.seed)
+    if spec.sampler == "cmaes":
+        try:
+            import cmaes  # noqa: F401
+        except ImportError:
+            raise StudyRunError("sampler = \"cmaes\" needs the cmaes package: pip install 'scooplab[study]'") from None
+        return optuna.samplers.CmaEsSampler(seed=spec.seed, warn_independent_sampling=False)
+    return optuna.samplers.TPESampler(seed=spec.seed)
+
+
+def make_pruner(spec: StudySpec):
+    import optuna
+
+    f = spec.fidelity
+    if f is None:
+        return optuna.pruners.NopPruner()
+    if f.pruner == "successive_halving":
+        return optuna.pruners.SuccessiveHalvingPruner()
+    return optuna.pruners.MedianPruner(n_startup_trials=f.startup, n_warmup_steps=0)
+
+
+def suggest(trial, spec: StudySpec) -> dict[str, Any]:
+    out = {}
+    for d in spec.space:
+        if d.kind == "choice":
+            out[d.name] = trial.suggest_categorical(d.name, list(d.choices))
+        elif d.kind == "int":
+            out[d.name] = trial.suggest_int(d.name, d.low, d.high, step=d.step or 1)
+        else:
+            out[d.name] = trial.suggest_float(d.name, d.low, d.high, step=d.step, log=d.kind == "log_uniform")
+    return out
+
+
+def config_of(spec: StudySpec, group: Any, rungs: tuple) -> dict:
+    """What must not change between sessions of one study (else its evaluations would not be comparable)."""
+    return {"kind": spec.kind, "base_sha256": hashlib.sha256(spec.protocol.text).hexdigest(),
+            "space": [d.describe() for d in spec.space], "select": {k: v for k, v in spec.select.where.items()},
+            "split": spec.split, "group": group, "rungs": list(rungs),
+            "reference": None if spec.reference is None else {"source": spec.reference.source,
+                                                              "fit": list(spec.reference.fit)}}
+
+
+# -- owners and heartbeats -----------------------------------------------------------------------------------
+def _start_ticks(pid: int) -> str | None:
+    """A process's start time (clock ticks since boot, Linux): a pid reused later has another."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            return f.read().rsplit(b")", 1)[1].split()[19].decode()
+    except (OSError, IndexError):
+        return None
+
+
+def owner_here() -> dict:
+    return {"host": socket.gethostname(), "pid": os.getpid(), "start": _start_ticks(os.getpid())}
+
+
+def owner_is_dead(owner: Any) -> bool:
+    """True when `owner` ran on this host and its process is gone (another host's is judged by heartbeat)."""
+    if not isinstance(owner, dict) or owner.get("host") != socket.gethostname():
+        return False
+    pid = owner.get("pid")
+    if not isinstance(pid, int):
+        return False
+    start = _start_ticks(pid)
+    return start is None or (owner.get("start") is not None and start != owner.get("start"))
+
+
+class _Heartbeat:
+    def __init__(self, storage, trial_id: int):
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._beat, args=(storage, trial_id), daemon=True)
+
+    def _beat(self, storage, trial_id):
+        while not self._stop.is_set():
+            with contextlib.suppress(Exception):  # the storage went away for a moment: the next beat retries
+                storage.record_heartbeat(trial_id)
+            self._stop.wait(HEARTBEAT_S)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join(5)
+
+
+# -- the loop ----------------------------------------------------------------------------------------------
+def root_number(trial) -> int:
+    """The evaluation a trial is (a retry has the first attempt's number)."""
+    history = trial.system_attrs.get("retry_history") or []
+    return int(history[0]) if history else int(trial.number)
+
+
+def recover(study) -> int:
+    """Fail and re-enqueue the running evaluations whose process is gone; returns how many."""
+    import warnings
+
+    import optuna
+    from optuna.storages import RetryHeartbeatStaleTrialCallback, fail_stale_trials
+    from optuna.trial import TrialState
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        fail_stale_trials(study)  # another host's, by heartbeat
+        n = 0
+        for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+            if owner_is_dead(t.user_attrs.get("owner")):
+                try:
+                    won = study._storage.set_trial_state_values(t._trial_id, state=TrialState.FAIL)
+                except optuna.exceptions.UpdateFinishedTrialError:
+                    won = False  # another process got there first
+                if won:
+                    RetryHeartbeatStaleTrialCallback()(study, study._storage.get_trial(t._trial_id))
+                    n += 1
+    return n
+
+
+def counted(study) -> tuple[int, int]:
+    """(evaluations that count toward the budget: finished, pruned, running or queued; of them queued)."""
+    from optuna.trial import TrialState
+
+    last: dict[int, Any] = {}
+    for t in study.get_trials(deepcopy=False):
+        last[root_number(t)] = t  # trials come in number order: the last of a chain wins
+    live = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING, TrialState.WAITING)
+    n = sum(1 for t in last.values() if t.state in live)
+    waiting = sum(1 for t in last.values() if t.state == TrialState.WAITING)
+    return n, waiting
+
+
+Evaluate = Callable[..., Any]
+
+
+def run_evaluation(protocol: Protocol, run_dir: Path, reps: int | None, options: StudyOptions,
+                   on_start=None, on_progress=None):
+    """The default evaluator: an ordinary run of the derived protocol; returns (trial index, interrupted)."""
+    from scooplab.report.index import load_index
+    from scooplab.runner import pool
+
+    result = pool.run(protocol, run_dir, workers=options.workers, reps=reps, rerun=options.rerun,
+                      executor=options.executor, address=options.address, on_start=on_start,
+                      on_progress=on_progress)
+    if result.interrupted:
+        return None, result
+    trials, _problems = load_index(run_dir)
+    if reps is not None and not trials.empty:
+        trials = trials[trials["rep"] < reps]
+    return trials, result
+
+
+class Study:
+    """One study file run against one storage: `run()` evaluates until the budget is spent."""
+
+    def __init__(self, spec: StudySpec, options: StudyOptions, evaluate: Evaluate = run_evaluation,
+                 on_eval_start: Callable | None = None, on_eval_end: Callable | None = None,
+                 on_start: Callable | None = None, on_progress: Callable | None = None):
+        self.spec, self.options = spec, options
+        self.evaluate = evaluate
+        self.on_eval_start, self.on_eval_end = on_eval_start, on_eval_end
+        self.on_start, self.on_progress = on_start, on_progress
+        self.budget = options.budget or spec.budget
+        self.rungs = spec.rungs(options.reps)
+        self.storage_url = options.storage or default_storage(options.study_dir)
+        self.groups = split_values(spec)
+        self._reference_rows = None
+
+    # -- set-up --
+    def prepare(self):
+        d = Path(self.options.study_dir)
+        (d / "evals").mkdir(parents=True, exist_ok=True)
+        (d / "study.toml").write_bytes(self.spec.text)
+        manifest = {
+            "study": self.spec.name, "kind": self.spec.kind, "paper": self.spec.protocol.paper,
+            "direction": self.spec.direction, "study_file": str(self.spec.path.resolve()),
+            "base_protocol": str(self.spec.protocol.path.resolve()),
+            "storage": self.storage_url if self.options.storage is None else _masked(self.storage_url),
+            "split": self.spec.split, "groups": self.groups,
+            "studies": [optuna_study_name(self.spec, g) for g in self.groups],
+            "space": [d_.name for d_ in self.spec.space], "rungs": list(self.rungs), "budget": self.budget,
+            "reference": None if self.spec.reference is None else {"source": self.spec.reference.source,
+                                                                   "fit": list(self.spec.reference.fit)},
+        }
+        tmp = d / ".study.json.tmp"
+        tmp.write_text(json.dumps(manifest, indent=2, default=str))
+        os.replace(tmp, d / "study.json")
+
+    def open(self, storage, group):
+        import optuna
+
+        study = optuna.create_study(storage=storage, study_name=optuna_study_name(self.spec, group),
+                                    direction=self.spec.direction, sampler=make_sampler(self.spec),
+                                    pruner=make_pruner(self.spec), load_if_exists=True)
+        config = json.loads(json.dumps(config_of(self.spec, group, self.rungs), default=str))
+        old = study.user_attrs.get("scooplab_config")
+        if old is None:
+            study.set_user_attr("scooplab_config", config)
+        elif old != config:
+            changed = ", ".join(k for k in config if old.get(k) != config[k])
+            raise StudyRunError(f"{study.study_name} in {_masked(self.storage_url)} was begun with other settings "
+                                f"({changed} differ): use a new -o STUDY_DIR (or --storage) for this one")
+        return study
+
+    # -- the loop --
+    def run(self) -> list[Evaluation]:
+        """Evaluate until each group's budget is spent or the user stops (KeyboardInterrupt propagates after
+        the running evaluation is left to be resumed)."""
+        self.prepare()
+        storage = open_storage(self.storage_url)
+        done: list[Evaluation] = []
+        for group in self.groups:
+            study = self.open(storage, group)
+            while True:
+                recover(study)
+                n, waiting = counted(study)
+                if not waiting and n >= self.budget:
+                    break
+                done.append(self._one(study, storage, group))
+        return done
+
+    def _one(self, study, storage, group) -> Evaluation:
+        import warnings
+
+        from optuna.trial import TrialState
+
+        with warnings.catch_warnings():  # the heartbeat is ours (_Heartbeat), not Study.optimize's
+            warnings.filterwarnings("ignore", message="Heartbeat of storage")
+            trial = study.ask()
+        trial.set_user_attr("owner", owner_here())
+        with _Heartbeat(storage, trial._trial_id):
+            frozen = storage.get_trial(trial._trial_id)
+            number = root_number(frozen)
+            values = suggest(trial, self.spec)
+            if self.on_eval_start:
+                self.on_eval_start(group, number, values)
+            t0 = time.perf_counter()
+            try:
+                value, detail, state = self._evaluate(trial, group, number, values)
+            except KeyboardInterrupt:
+                raise  # left RUNNING: the next start resumes it (its owner is gone by then)
+            except Exception as e:
+                study.tell(trial, state=TrialState.FAIL)
+                raise StudyRunError(f"evaluation {number} failed: {type(e).__name__}: {e}") from e
+            wall = time.perf_counter() - t0 + float(frozen.user_attrs.get("wall_time_s", 0.0) or 0.0)
+            trial.set_user_attr("wall_time_s", round(wall, 3))
+            if state == "pruned":
+                study.tell(trial, state=TrialState.PRUNED)
+            else:
+                study.tell(trial, value)
+        ev = Evaluation(group, number, values, value, state, detail, wall)
+        if self.on_eval_end:
+            self.on_eval_end(ev, study)
+        return ev
+
+    def _evaluate(self, trial, group, number: int, values: dict) -> tuple[float, dict, str]:
+        spec = self.spec
+        where = dict(spec.select.where)
+        if spec.split is not None:
+            where[spec.split] = group
+        label = group_label(spec.split, group)
+        header = (f"scooplab {spec.kind} {spec.path.name}: study {spec.name}{' ' + label if label else ''}, "
+                  f"evaluation {number}\nvalues: " + ", ".join(f"{k} = {v!r}" for k, v in values.items()))
+        final = self.rungs[-1]
+        text = derive(spec.protocol, values, selection=Selection(where), name=f"{spec.name}.e{number:04d}",
+                      repetitions=final, header=header)
+        run_dir = eval_dir(self.options.study_dir, spec.split, group, number)
+        protocol = loads(text.encode("utf-8"), run_dir / "protocol.toml")
+        trial.set_user_attr("eval_dir", str(run_dir.relative_to(self.options.study_dir)))
+        value, detail = float("nan"), {}
+        for step, reps in enumerate(self.rungs):
+            trials, result = self.evaluate(protocol, run_dir, reps if reps != final else None, self.options,
+                                           on_start=self.on_start, on_progress=self.on_progress)
+            if trials is None:
+                raise KeyboardInterrupt  # the runner stopped on Ctrl-C / SIGTERM / a full disk
+            value, detail = self.objective(trials)
+            for k, v in detail.items():
+                trial.set_user_attr(k, v)
+            trial.set_user_attr("rungs_done", step + 1)
+            if len(self.rungs) > 1:
+                trial.report(value, step)
+                if step < len(self.rungs) - 1 and trial.should_prune():
+                    return value, detail, "pruned"
+        return value, detail, "complete"
+
+    def objective(self, trials) -> tuple[float, dict]:
+        from scooplab.study.objective import deviance, success_rate
+
+        if self.spec.kind == "tune":
+            return success_rate(trials)
+        from scooplab.study.reference import reference_rows, rows_of_trials
+
+        paper = self.spec.protocol.paper
+        if self._reference_rows is None:
+            self._reference_rows = reference_rows(paper, self.spec.reference.source)
+        return deviance(paper, rows_of_trials(paper, trials), self._reference_rows, self.spec.reference)
+
+
+def _masked(url: str) -> str:
+    """A storage URL without its password (study.json and messages must not leak it)."""
+    import re
+
+    return re.sub(r"(://[^:/@]+):[^@/]*@", r"\1:***@", url)
+
+
+def best_trials(storage, spec: StudySpec) -> dict[Any, Any]:
+    """Each group's best finished evaluation (Optuna's best_trial), for the groups that have one."""
+    import optuna
+
+    out = {}
+    for group in split_values(spec):
+        try:
+            study = optuna.load_study(study_name=optuna_study_name(spec, group), storage=storage)
+            out[group] = study.best_trial
+        except (KeyError, ValueError):  # no such study yet, or no finished evaluation in it
+            continue
+    return out
+
+
+def write_best(spec: StudySpec, study_dir: Path, storage) -> Path | None:
+    """STUDY_DIR/best.toml from the storage's best evaluations (None while no group has one)."""
+    from scooplab.study.best import write_best as write
+
+    best = best_trials(storage, spec)
+    if not best:
+        return None
+    what = "success rate over the selected conditions" if spec.kind == "tune" else \
+        "binomial deviance (summed G) on the fit rows"
+    header = [f"objective: {what} ({spec.direction})"]
+    if spec.reference is not None:
+        header.append(f"reference: {spec.reference.source}; fit rows: {list(spec.reference.fit)}; every other row "
+                      "held out")
+    for group, t in best.items():
+        label = group_label(spec.split, group)
+        header.append(f"{label + ': ' if label else ''}evaluation {root_number(t)} ({t.user_attrs.get('eval_dir')}), "
+                      f"objective {t.value:.4g}, values " + ", ".join(f"{k} = {v!r}" for k, v in t.params.items()))
+    values = {g: dict(t.params) for g, t in best.items()}
+    return write(spec, study_dir, values, header)
