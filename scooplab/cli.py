@@ -275,7 +275,8 @@ class _StudyPrinter:
                     f"({d.get('fit_rows_within_15pp')} within 15 pp)")
         try:
             best = study.best_trial
-            best_txt = f"; best {_num(best.value)} (evaluation {best.user_attrs.get('eval_dir', best.number)})"
+            shown = f"{100 * best.value:.1f} %" if self.spec.kind == "tune" else f"{best.value:.2f}"
+            best_txt = f"; best so far {shown} ({best.user_attrs.get('eval_dir', best.number)})"
         except ValueError:
             best_txt = ""
         state = " [pruned]" if ev.state == "pruned" else ""
@@ -442,8 +443,14 @@ def validate(protocol):
 @click.option("--label", "labels", multiple=True,
               help="With several runs: a name per run, in order (default: the directories' names).")
 @click.option("--all-pairs", is_flag=True, help="With several runs: test every pair, not each run against the first.")
-def report(run_dirs, fmt, out_dir, labels, all_pairs):
+@click.option("--storage", default=None, metavar="URL",
+              help="For a study directory: its Optuna storage, when study.json does not hold it (a password).")
+def report(run_dirs, fmt, out_dir, labels, all_pairs, storage):
     """Regenerate the paper's tables, figures and findings from RUN_DIR's logs alone.
+
+    A study directory (scooplab tune / calibrate) gives the study's report instead: its evaluations, the
+    best values with the next best, parameter importances, history and slice plots, and for a calibration
+    the best evaluation's rows, fit and held out reported apart.
 
     With several runs of one paper (e.g. the simulation and the rig, or before and after a change): each
     Table I condition's successes/n per run beside the paper's, and for each run against the first a
@@ -453,7 +460,22 @@ def report(run_dirs, fmt, out_dir, labels, all_pairs):
     Example:
       scooplab report runs/tactile-table1/20261213-101500 --format latex -o paper/
       scooplab report runs/a1/sim runs/a1/rig --label sim --label rig --format md
+      scooplab report studies/tactile-fig3-tune --format md
     """
+    from scooplab.study.report import is_study_dir
+
+    if len(run_dirs) == 1 and is_study_dir(run_dirs[0]):
+        from scooplab.study.report import StudyReportError, build
+
+        study_dir = run_dirs[0]
+        try:
+            click.echo(build(study_dir, fmt, out_dir or study_dir / "report", storage=storage))
+        except StudyReportError as e:
+            _fail(str(e))
+        except ImportError as e:
+            _fail(f"a study report needs the study extra ({e.name} is missing): pip install 'scooplab[study]'")
+        click.echo(f"report files: {out_dir or study_dir / 'report'}")
+        return
     if len(run_dirs) > 1:
         from scooplab.report.compare import CompareError, compare
 

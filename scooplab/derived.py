@@ -90,7 +90,7 @@ def derive(base: Protocol, values: Mapping[str, Any], *, selection: Selection | 
             outcome[k] = v
         elif not (in_place and all(k in b for b in blocks) and k not in defaults):
             defaults[k] = v
-    return render(base, doc, blocks, name, [f"derived from {base.path} (sha256 {_digest(base)})",
+    return render(base, doc, blocks, name, [f"derived from {Path(base.path).name} (sha256 {_digest(base)})",
                                             *header.splitlines()])
 
 

@@ -27,6 +27,8 @@ class Param:
             the doc gives the reference), "assumed" (the doc gives the reasoning, and lo .. hi is its plausible
             range: the only kind a calibration may fit), "calibrated" (the doc names the study, its fit rows
             and the range searched), or "" (a setting, not a physical constant, or not yet classified).
+        plausible: for an assumed constant, the (low, high) range its reasoning supports: a calibration
+            searches inside it (lo .. hi only bound what a protocol may set).
     """
 
     default: Any
@@ -35,6 +37,7 @@ class Param:
     hi: float | None = None
     choices: tuple[str, ...] | None = None
     evidence: str = ""
+    plausible: tuple[float, float] | None = None
 
     def check(self, value: Any) -> str | None:
         """None when `value` is acceptable, else what was expected (for an error message)."""

@@ -64,18 +64,21 @@ PARAMS: dict[str, Param] = {
     "pad_damping_n_s_m": Param(20.0, "pad contact damping, N s/m (silicone is lossy: damping ratio ~0.2)",
                                lo=0.0, hi=1e4),
     "phalanx_mass_kg": Param(0.02, "mass of each phalanx, kg (printed link with tendon)", lo=1e-3, hi=1.0),
-    "joint_speed_rad_s": Param(3.5, "closing target velocity of each joint, rad/s. The paper gives none; "
-                               "chosen once, globally, from a coarse 3-offset sweep at 2.5 and 3.5 rad/s whose "
-                               "best lead window straddled the paper's 0.17 s. The full fig3.toml sweep puts "
-                               "this plant's optimum at 0.10 s (plateau 0.06-0.14 s; 69 % at 0.17 s)",
-                               lo=0.1, hi=100.0),
+    "joint_speed_rad_s": Param(3.5, "closing target velocity of each joint, rad/s. Assumed: the paper gives "
+                               "none; chosen once, globally, from a coarse 3-offset sweep at 2.5 and 3.5 rad/s "
+                               "whose best lead window straddled the paper's 0.17 s. The full fig3.toml sweep "
+                               "puts this plant's optimum at 0.10 s (plateau 0.06-0.14 s; 69 % at 0.17 s). "
+                               "Plausible 1-10 rad/s: a tendon-driven phalanx closing its ~90 deg in 0.15-1.5 s",
+                               lo=0.1, hi=100.0, evidence="assumed", plausible=(1.0, 10.0)),
     "joint_ramp_s": Param(0.02, "time for a joint's target velocity to ramp up to joint_speed, s (keeps "
                           "the start-up torque below the sequencing threshold)", lo=0.0, hi=1.0),
     "joint_torque_max_n_m": Param(0.6, "actuator torque limit per joint, N m (about 10 N at the proximal "
                                   "pad)", lo=0.0, hi=50.0),
-    "joint_torque_threshold_n_m": Param(0.1, "parent torque above which the next joint starts, N m "
-                                        "(above free-motion torque, below a contact squeeze)", lo=0.0,
-                                        hi=50.0),
+    "joint_torque_threshold_n_m": Param(0.1, "parent torque above which the next joint starts, N m. Assumed "
+                                        "(the paper describes the sequencing, not its threshold): above the "
+                                        "free-motion torque (~0.01 N m), below a contact squeeze (~0.3 N m at "
+                                        "the 0.6 N m limit); plausible 0.02-0.3 N m", lo=0.0, hi=50.0,
+                                        evidence="assumed", plausible=(0.02, 0.3)),
     "carriage_speed_max_m_s": Param(0.85, "lateral carriage speed limit, m/s (paper: up to 0.85)", lo=0.0,
                                     hi=5.0),
     "lift_speed_m_s": Param(0.25, "lift speed, m/s", lo=0.0, hi=5.0),

@@ -41,8 +41,8 @@ def best_text(spec: StudySpec, best: dict[Any, dict], header: list[str]) -> str:
             continue
         blocks.extend(narrowed)
         dropped += _size(block) - sum(_size(b) for b in narrowed)
-    lines = [f"scooplab {spec.kind} {spec.name}: the base protocol {base.path} (sha256 {_digest(base)}) with the "
-             "best values", *header]
+    lines = [f"scooplab {spec.kind} {spec.name}: the base protocol {Path(base.path).name} (sha256 {_digest(base)}) "
+             "with the best values", *header]
     if dropped:
         lines.append(f"{dropped} combination(s) of the selected blocks that the study did not select are left out")
     return render(base, doc, blocks, f"{spec.name}-best"[:80], lines)

@@ -110,20 +110,34 @@ def open_storage(url: str):
                           heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback())
 
 
-def make_sampler(spec: StudySpec):
+def sampler_seed(spec: StudySpec, group: Any) -> int:
+    """The sampler's seed: the study's, and for a split study the group's name (groups sample apart)."""
+    import zlib
+
+    import numpy as np
+
+    label = group_label(spec.split, group)
+    if not label:
+        return spec.seed
+    return int(np.random.SeedSequence([spec.seed, zlib.crc32(label.encode())]).generate_state(1)[0])
+
+
+def make_sampler(spec: StudySpec, group: Any = None):
     import optuna
 
+    seed = sampler_seed(spec, group)
+
     if spec.sampler == "random":
-        return optuna.samplers.RandomSampler(seed=spec.seed)
+        return optuna.samplers.RandomSampler(seed=seed)
     if spec.sampler == "grid":
-        return optuna.samplers.GridSampler({d.name: d.grid() for d in spec.space}, seed=spec.seed)
+        return optuna.samplers.GridSampler({d.name: d.grid() for d in spec.space}, seed=seed)
     if spec.sampler == "cmaes":
         try:
             import cmaes  # noqa: F401
         except ImportError:
             raise StudyRunError("sampler = \"cmaes\" needs the cmaes package: pip install 'scooplab[study]'") from None
-        return optuna.samplers.CmaEsSampler(seed=spec.seed, warn_independent_sampling=False)
-    return optuna.samplers.TPESampler(seed=spec.seed)
+        return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
+    return optuna.samplers.TPESampler(seed=seed)
 
 
 def make_pruner(spec: StudySpec):
@@ -307,7 +321,7 @@ class Study:
         import optuna
 
         study = optuna.create_study(storage=storage, study_name=optuna_study_name(self.spec, group),
-                                    direction=self.spec.direction, sampler=make_sampler(self.spec),
+                                    direction=self.spec.direction, sampler=make_sampler(self.spec, group),
                                     pruner=make_pruner(self.spec), load_if_exists=True)
         config = json.loads(json.dumps(config_of(self.spec, group, self.rungs), default=str))
         old = study.user_attrs.get("scooplab_config")
@@ -449,7 +463,12 @@ def write_best(spec: StudySpec, study_dir: Path, storage) -> Path | None:
                       "held out")
     for group, t in best.items():
         label = group_label(spec.split, group)
+        shown = ", ".join(f"{k} = {_short(v)}" for k, v in t.params.items())
         header.append(f"{label + ': ' if label else ''}evaluation {root_number(t)} ({t.user_attrs.get('eval_dir')}), "
-                      f"objective {t.value:.4g}, values " + ", ".join(f"{k} = {v!r}" for k, v in t.params.items()))
+                      f"objective {t.value:.4g}, values {shown}")
     values = {g: dict(t.params) for g, t in best.items()}
     return write(spec, study_dir, values, header)
+
+
+def _short(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else repr(v)

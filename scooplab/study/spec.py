@@ -16,7 +16,8 @@ the line where known, the key and what was expected.
                  (the reference rows fitted, any filter matching; every other row is held out)
 
 Bounds must lie inside the parameter's declared range. A calibrate study searches assumed constants only
-(`Param.evidence == "assumed"`): sourced constants are not fitted.
+(`Param.evidence == "assumed"`), inside their plausible range (`Param.plausible`): sourced constants are
+not fitted.
 """
 
 from __future__ import annotations
@@ -184,8 +185,9 @@ class _StudyValidator(_Validator):
         select = self.selection(self.table(doc, "select"), protocol)
         split = head.get("split")
         if split is not None and (not isinstance(split, str) or not self._is_factor(protocol, select, split)):
-            self.fail("study.split", f"expected a condition factor of the protocol (a key with a list of values "
-                      f"in a selected [[conditions]] block), got {_show(split)}", "study")
+            self.fail("study.split", f"expected a key the protocol's [[conditions]] blocks set (one search per "
+                      f"value of it), got {_show(split)}", "study")
+        self.kind = kind
         space = self.space(self.table(doc, "space", required=True), protocol, select, kind, split)
         grid_size = math.prod(len(d.grid()) for d in space) if sampler == "grid" else None
         budget = self.integer(head, "budget", grid_size, 1, MAX_BUDGET)
@@ -240,7 +242,7 @@ class _StudyValidator(_Validator):
         return Selection(dict(tab))
 
     def _is_factor(self, protocol: Protocol, select: Selection, key: str) -> bool:
-        return any(isinstance(c.values.get(key), list) for c in protocol.conditions)
+        return any(key in c.values for c in protocol.conditions)
 
     def space(self, tab: dict, protocol: Protocol, select: Selection, kind: str, split: str | None
               ) -> list[Dimension]:
@@ -299,6 +301,9 @@ class _StudyValidator(_Validator):
             self.fail(key, f"expected low < high, got [{lo}, {hi}]", "space")
         if kind == "log_uniform" and lo <= 0:
             self.fail(key, "log_uniform needs low > 0", "space")
+        if self.kind == "calibrate" and p.plausible is not None and not (p.plausible[0] <= lo and hi <= p.plausible[1]):
+            self.fail(key, f"bounds [{lo:g}, {hi:g}] outside the assumed constant's plausible range "
+                      f"[{p.plausible[0]:g}, {p.plausible[1]:g}] (its declaration gives the reasoning)", "space")
         if (p.lo is not None and lo < p.lo) or (p.hi is not None and hi > p.hi):
             rng = f"[{'-inf' if p.lo is None else f'{p.lo:g}'}, {'inf' if p.hi is None else f'{p.hi:g}'}]"
             self.fail(key, f"bounds [{lo:g}, {hi:g}] outside the parameter's declared range {rng}", "space")

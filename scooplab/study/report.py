@@ -1,0 +1,298 @@
+"""`scooplab report STUDY_DIR`: a study's evaluations, its best values, and for a calibration the fit and the
+held-out rows reported apart.
+
+Read from the study's Optuna storage (values, parameters, states) and the evaluations' own logs (a
+calibration's rows are recomputed from each evaluation's trials, with the report's Table I code). Figures
+with optuna.visualization.matplotlib: the optimisation history and the slice plot of each search.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from scooplab.report import render
+
+
+class StudyReportError(Exception):
+    """Not a study directory, or its storage cannot be read; one line."""
+
+
+def is_study_dir(path: Path) -> bool:
+    return (Path(path) / "study.json").is_file()
+
+
+def _manifest(study_dir: Path) -> dict:
+    try:
+        return json.loads((Path(study_dir) / "study.json").read_text())
+    except (OSError, ValueError) as e:
+        raise StudyReportError(f"{study_dir}/study.json: unreadable ({e})") from None
+
+
+def _load_studies(manifest: dict, storage_url: str | None):
+    import optuna
+
+    from scooplab.study.engine import open_storage
+
+    url = storage_url or manifest.get("storage", "")
+    if "***" in url:
+        raise StudyReportError("the study's storage URL has a password that study.json does not keep: give it "
+                               "with --storage URL")
+    try:
+        storage = open_storage(url)
+        return [(g, optuna.load_study(study_name=name, storage=storage))
+                for g, name in zip(manifest["groups"], manifest["studies"], strict=True)]
+    except KeyError as e:
+        raise StudyReportError(f"{url}: no study {e} in this storage (has the study started?)") from None
+    except Exception as e:
+        if type(e).__module__.startswith(("sqlalchemy", "optuna")):
+            raise StudyReportError(f"the study's storage {url}: {type(e).__name__}: "
+                                   f"{str(e).splitlines()[0][:200]}") from None
+        raise
+
+
+def evaluations_table(study, space: list[str]) -> pd.DataFrame:
+    """One row per evaluation (a retried evaluation once, its last attempt): number, state, the values, the
+    objective, the trials it ran, its wall time and directory."""
+    from scooplab.study.engine import root_number
+
+    last: dict[int, Any] = {}
+    for t in study.get_trials(deepcopy=False):
+        last[root_number(t)] = t
+    rows = []
+    for number, t in sorted(last.items()):
+        row = {"evaluation": number, "state": t.state.name.lower()}
+        row.update({k: t.params.get(k, math.nan) for k in space})
+        value = t.value if t.value is not None else (
+            t.intermediate_values[max(t.intermediate_values)] if t.intermediate_values else math.nan)
+        row["objective"] = value
+        row["trials"] = t.user_attrs.get("trials", t.user_attrs.get("fit_sim_trials", math.nan))
+        row["successes"] = t.user_attrs.get("successes", math.nan)
+        row["wall_time_s"] = t.user_attrs.get("wall_time_s", math.nan)
+        row["eval_dir"] = t.user_attrs.get("eval_dir", "")
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _fmt(v: Any, digits: int = 4) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def _display(table: pd.DataFrame, kind: str) -> pd.DataFrame:
+    out = pd.DataFrame({c: [_fmt(v) for v in table[c]] for c in table.columns if c != "eval_dir"})
+    if kind == "tune" and len(table):
+        out["objective"] = [_fmt(v) if not isinstance(v, float) or math.isnan(v) else f"{100 * v:.1f} %"
+                            for v in table["objective"]]
+    out["wall_time_s"] = [_fmt(v, 3) for v in table["wall_time_s"]]
+    return out
+
+
+def _importances(study, space: list[str]) -> dict[str, float] | str:
+    import optuna
+
+    complete = [t for t in study.get_trials(deepcopy=False) if t.state.name == "COMPLETE"]
+    if len(space) < 2:
+        return "one searched parameter: importance 1"
+    if len(complete) < 4:
+        return f"{len(complete)} finished evaluations: too few for importances"
+    finite = [t for t in complete if t.value is not None and math.isfinite(t.value)]
+    if len({t.value for t in finite}) < 2:
+        return "every finished evaluation has the same objective: importances undefined"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            return optuna.importance.get_param_importances(study)
+        except (ValueError, RuntimeError) as e:
+            return f"not computed ({e})"
+
+
+def _figures(study, out_dir: Path, stem: str, space: list[str], title: str, ylabel: str) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import optuna.visualization.matplotlib as ovm
+    from matplotlib.ticker import MaxNLocator
+
+    paths = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # optuna.visualization.matplotlib is experimental
+        for name, plot in (("history", ovm.plot_optimization_history), ("slice", ovm.plot_slice)):
+            try:
+                ax = plot(study, params=space) if name == "slice" else plot(study)
+            except (ValueError, RuntimeError):
+                continue
+            axes = list(ax.flat) if hasattr(ax, "flat") else [ax]
+            for a in axes:
+                a.set_ylabel(ylabel)
+            fig = axes[0].figure
+            fig.suptitle(f"{title}: {'optimisation history' if name == 'history' else 'objective against each value'}")
+            if name == "history":
+                axes[0].set_title("")
+                axes[0].set_xlabel("evaluation")
+                axes[0].xaxis.set_major_locator(MaxNLocator(integer=True))
+            fig.set_size_inches(max(6.0, 3.2 * len(space)) if name == "slice" else 7.0, 4.0)
+            fig.tight_layout()
+            path = out_dir / f"{stem}{name}.png"
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            paths.append(path)
+    return paths
+
+
+def calibration_rows(manifest: dict, study_dir: Path, eval_dir: str) -> pd.DataFrame:
+    """The best evaluation's Table I rows beside the reference, each marked fit or held out (from its logs)."""
+    from scooplab.report.index import load_index
+    from scooplab.study.objective import compare_rows
+    from scooplab.study.reference import reference_rows, rows_of_trials
+    from scooplab.study.spec import Reference
+
+    paper = manifest["paper"]
+    ref_spec = Reference(manifest["reference"]["source"], tuple(manifest["reference"]["fit"]))
+    trials, _ = load_index(Path(study_dir) / eval_dir)
+    sim = rows_of_trials(paper, trials)
+    ref = reference_rows(paper, ref_spec.source)
+    rows = compare_rows(paper, sim, ref, ref_spec)
+    return pd.DataFrame([r for r in rows if r["sim_n"] or r["fit"]])
+
+
+def _calibration_summary(rows: pd.DataFrame) -> list[str]:
+    lines = []
+    for fit, name in ((True, "fit rows"), (False, "held-out rows")):
+        part = rows[rows["fit"] == fit]
+        ran = part[part["sim_n"] > 0]
+        if not len(part):
+            lines.append(f"{name}: none run in this evaluation")
+            continue
+        dev = ran["g"].sum()
+        within = int(ran["within_15pp"].fillna(False).astype(bool).sum())
+        missing = len(part) - len(ran)
+        lines.append(f"{name}: {len(ran)} with trials, deviance {dev:.2f} (summed G), {within} of {len(ran)} "
+                     f"within 15 percentage points of the reference" + (f"; {missing} without trials" if missing
+                                                                        else ""))
+    return lines
+
+
+def _rows_display(rows: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
+    def rate(s, n):
+        return "-" if not n else f"{int(s)}/{int(n)} {100 * s / n:.1f}%"
+
+    out = {k: [_fmt(v) for v in rows[k]] for k in keys}
+    out["role"] = ["fit" if f else "held out" for f in rows["fit"]]
+    out["simulation"] = [rate(s, n) for s, n in zip(rows["sim_successes"], rows["sim_n"], strict=True)]
+    out["reference"] = [rate(s, n) for s, n in zip(rows["ref_successes"], rows["ref_n"], strict=True)]
+    out["G"] = [_fmt(v, 3) for v in rows["g"]]
+    out["within 15 pp"] = ["-" if w is None or (isinstance(w, float) and math.isnan(w)) else ("yes" if w else "no")
+                           for w in rows["within_15pp"]]
+    return pd.DataFrame(out)
+
+
+def build(study_dir: Path, fmt: str = "table", out_dir: Path | None = None, storage: str | None = None) -> str:
+    """The study report as text in `fmt`; with `out_dir`, also its files (evaluations.csv, report.md,
+    report.tex, PNG figures, and for a calibration calibration.csv)."""
+    from scooplab.study.engine import group_label
+
+    study_dir = Path(study_dir)
+    manifest = _manifest(study_dir)
+    studies = _load_studies(manifest, storage)
+    kind, space = manifest["kind"], manifest["space"]
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+    objective = ("success rate over the selected conditions (maximised; broken, aborted and error trials count "
+                 "as failures)" if kind == "tune" else
+                 "binomial deviance, the summed G statistic of each fit row's 2x2 table (minimised)")
+    head = [f"Study {manifest['study']} ({kind}): {objective}.",
+            f"Base protocol {manifest['base_protocol']}; searched: {', '.join(space)}; repetitions per "
+            f"condition and evaluation: {manifest['rungs'][-1] or 'the protocol’s'}"
+            f"{' (rungs ' + str(manifest['rungs']) + ')' if len(manifest['rungs']) > 1 else ''}; "
+            f"budget {manifest['budget']}{' per ' + manifest['split'] + ' value' if manifest.get('split') else ''}."]
+    if kind == "calibrate":
+        ref = manifest["reference"]
+        head.append(f"Reference: {ref['source']}; fit rows {ref['fit']}; every other row is held out (never in "
+                    "the objective, the sampler or the pruner). A held-out claim rests on `scooplab run "
+                    "best.toml`, not on these evaluations.")
+    sections_md, sections_txt, sections_tex, csv_parts = [], [], [], []
+    for group, study in studies:
+        label = group_label(manifest.get("split"), group)
+        stem = f"{label.replace('=', '_')}_" if label else ""
+        table = evaluations_table(study, space)
+        title = f"Search {label}" if label else "Evaluations"
+        md, txt, tex = [f"## {title}"], [title], []
+        if table.empty:
+            msg = "no evaluation yet"
+            md.append(msg), txt.append(msg)
+            sections_md.append("\n\n".join(md)), sections_txt.append("\n".join(txt))
+            continue
+        csv_parts.append(table.assign(group=label))
+        disp = _display(table, kind)
+        md.append(render.render_markdown(disp))
+        txt.append(render.render_text(disp))
+        tex.append(render.render_latex(disp, headers=[render.latex_escape(c) for c in disp.columns],
+                                       caption=render.latex_escape(f"{manifest['study']} {label}: evaluations"),
+                                       label=f"tab:study-{manifest['study']}-{stem}evals".replace("_", "-")))
+        done = table[table["state"] == "complete"].copy()
+        lines = []
+        if len(done):
+            asc = kind != "tune"
+            ranked = done.sort_values("objective", ascending=asc, kind="stable")
+            best = ranked.iloc[0]
+            shown = (lambda v: f"{100 * v:.1f} %") if kind == "tune" else (lambda v: f"{v:.2f}")
+            lines.append(f"best: evaluation {int(best['evaluation'])}, objective {shown(best['objective'])}: "
+                         + ", ".join(f"{k} = {_fmt(best[k])}" for k in space))
+            for _, r in ranked.iloc[1:4].iterrows():
+                lines.append(f"next: evaluation {int(r['evaluation'])}, objective {shown(r['objective'])}: "
+                             + ", ".join(f"{k} = {_fmt(r[k])}" for k in space))
+            imp = _importances(study, space)
+            lines.append("parameter importances (Optuna, fANOVA): " + (
+                imp if isinstance(imp, str) else ", ".join(f"{k} {v:.2f}" for k, v in imp.items())))
+            n_states = table["state"].value_counts().to_dict()
+            lines.append("evaluations: " + ", ".join(f"{v} {k}" for k, v in n_states.items())
+                         + f"; wall time {table['wall_time_s'].sum():.0f} s in all, "
+                         f"{table['wall_time_s'].median():.1f} s median")
+            if kind == "calibrate":
+                rows = calibration_rows(manifest, study_dir, str(best["eval_dir"]))
+                from scooplab.study.reference import key_columns
+
+                keys = key_columns(manifest["paper"])
+                rdisp = _rows_display(rows, keys)
+                cal_lines = _calibration_summary(rows)
+                md += ["### The best evaluation against the reference", render.render_markdown(rdisp)]
+                txt += ["", "The best evaluation against the reference", render.render_text(rdisp)]
+                tex.append(render.render_latex(rdisp, headers=[render.latex_escape(c) for c in rdisp.columns],
+                                               caption=render.latex_escape(" ".join(cal_lines))))
+                lines += cal_lines
+                if out_dir is not None:
+                    (out_dir / f"{stem}calibration.csv").write_text(render.render_csv(rows), encoding="utf-8")
+        md.append("\n".join(f"- {x}" for x in lines))
+        txt += [""] + lines
+        if out_dir is not None:
+            ylabel = "success rate" if kind == "tune" else "deviance (summed G, fit rows)"
+            figs = _figures(study, out_dir, stem, space, f"{manifest['study']} {label}".strip(), ylabel)
+            md += [f"![{p.stem}]({p.name})" for p in figs]
+        sections_md.append("\n\n".join(md))
+        sections_txt.append("\n".join(txt))
+        sections_tex.append("\n".join(tex))
+    md_text = "\n\n".join([f"# Study {manifest['study']}", "\n".join(head), *sections_md])
+    csv_text = render.render_csv(pd.concat(csv_parts, ignore_index=True)) if csv_parts else ""
+    tex_text = f"% Study {manifest['study']}: " + " ".join(head) + "\n" + "\n\n".join(sections_tex)
+    if out_dir is not None:
+        (out_dir / "evaluations.csv").write_text(csv_text, encoding="utf-8")
+        (out_dir / "report.md").write_text(md_text + "\n", encoding="utf-8")
+        (out_dir / "report.tex").write_text(tex_text + "\n", encoding="utf-8")
+    if fmt == "md":
+        return md_text
+    if fmt == "csv":
+        return csv_text
+    if fmt == "latex":
+        return tex_text
+    return "\n\n".join(["\n".join(head), *sections_txt])
