@@ -155,7 +155,7 @@ class _Progress:
             TimeRemainingColumn,
         )
 
-        if result.already_done and not (self.quiet_resume and n_todo == 0):
+        if result.already_done and not self.quiet_resume:
             click.echo(f"resuming: {result.already_done} of {result.total} trials already finished")
         self.stop()
         self._bar = Progress(TextColumn(self.label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -258,17 +258,20 @@ class _StudyPrinter:
     def __init__(self, spec, progress):
         self.spec, self.progress = spec, progress
 
-    def start(self, group, number, values):
+    def start(self, group, number, values, resumed=False):
         from scooplab.study.engine import group_label
 
         label = group_label(self.spec.split, group)
         shown = ", ".join(f"{k}={_num(v)}" for k, v in values.items())
-        click.echo(f"{label + ' ' if label else ''}evaluation {number}: {shown}")
+        again = " (resumed: its finished trials are kept)" if resumed else ""
+        click.echo(f"{label + ' ' if label else ''}evaluation {number}: {shown}{again}")
 
     def end(self, ev, study):
         self.progress.stop()
         d = ev.detail
-        if self.spec.kind == "tune":
+        if d.get("infeasible"):
+            what = f"infeasible, scored {_num(ev.value)}: {d['infeasible']}"
+        elif self.spec.kind == "tune":
             what = f"success {100 * ev.value:.1f} % ({d.get('successes')}/{d.get('trials')})"
         else:
             what = (f"deviance {ev.value:.2f} on {d.get('fit_rows')} fit rows "

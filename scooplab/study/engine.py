@@ -27,6 +27,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import socket
 import threading
@@ -37,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from scooplab.derived import Selection, derive
-from scooplab.protocol import Protocol, loads
+from scooplab.protocol import Protocol, ProtocolError, loads
 from scooplab.study.spec import StudySpec, split_values
 
 HEARTBEAT_S = 10   # a running evaluation's heartbeat in the storage
@@ -364,7 +365,7 @@ class Study:
             number = root_number(frozen)
             values = suggest(trial, self.spec)
             if self.on_eval_start:
-                self.on_eval_start(group, number, values)
+                self.on_eval_start(group, number, values, resumed=number != frozen.number)
             t0 = time.perf_counter()
             try:
                 value, detail, state = self._evaluate(trial, group, number, values)
@@ -396,8 +397,17 @@ class Study:
         text = derive(spec.protocol, values, selection=Selection(where), name=f"{spec.name}.e{number:04d}",
                       repetitions=final, header=header)
         run_dir = eval_dir(self.options.study_dir, spec.split, group, number)
-        protocol = loads(text.encode("utf-8"), run_dir / "protocol.toml")
         trial.set_user_attr("eval_dir", str(run_dir.relative_to(self.options.study_dir)))
+        try:
+            protocol = loads(text.encode("utf-8"), run_dir / "protocol.toml")
+        except ProtocolError as e:
+            # values the controllers refuse (a set point out of the digits' reach): no trial can run, so the
+            # worst objective, which tells the sampler to look elsewhere, rather than the end of the study
+            worst = 0.0 if spec.kind == "tune" else math.inf
+            detail = {"infeasible": e.message[:300], "trials": 0}
+            for k, v in detail.items():
+                trial.set_user_attr(k, v)
+            return worst, detail, "complete"
         value, detail = float("nan"), {}
         for step, reps in enumerate(self.rungs):
             trials, result = self.evaluate(protocol, run_dir, reps if reps != final else None, self.options,
@@ -438,13 +448,19 @@ def best_trials(storage, spec: StudySpec) -> dict[Any, Any]:
     """Each group's best finished evaluation (Optuna's best_trial), for the groups that have one."""
     import optuna
 
+    from optuna.trial import TrialState
+
     out = {}
     for group in split_values(spec):
         try:
             study = optuna.load_study(study_name=optuna_study_name(spec, group), storage=storage)
-            out[group] = study.best_trial
-        except (KeyError, ValueError):  # no such study yet, or no finished evaluation in it
+        except KeyError:  # no such study yet
             continue
+        ok = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+              if "infeasible" not in t.user_attrs and t.value is not None and math.isfinite(t.value)]
+        if ok:  # the first of equal values, as Optuna's best_trial
+            sign = -1.0 if spec.direction == "maximize" else 1.0
+            out[group] = min(ok, key=lambda t: (sign * t.value, t.number))
     return out
 
 

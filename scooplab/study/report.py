@@ -66,7 +66,8 @@ def evaluations_table(study, space: list[str]) -> pd.DataFrame:
         last[root_number(t)] = t
     rows = []
     for number, t in sorted(last.items()):
-        row = {"evaluation": number, "state": t.state.name.lower()}
+        state = "infeasible" if "infeasible" in t.user_attrs else t.state.name.lower()
+        row = {"evaluation": number, "state": state}
         row.update({k: t.params.get(k, math.nan) for k in space})
         value = t.value if t.value is not None else (
             t.intermediate_values[max(t.intermediate_values)] if t.intermediate_values else math.nan)

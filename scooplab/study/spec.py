@@ -149,6 +149,11 @@ class _StudyValidator(_Validator):
     def fail(self, key: str, message: str, table: str = "", index: int = 0):
         raise StudyError(self.path, message, key=key, line=self._line(table, index, key.split(".")[-1]))
 
+    def table(self, doc: dict, name: str, required: bool = False) -> dict:
+        if required and doc.get(name) is None:  # the protocol validator's own raises a ProtocolError
+            raise StudyError(self.path, f"missing the [{name}] table", key=name)
+        return super().table(doc, name)
+
     def study(self, doc: dict, raw: bytes) -> StudySpec:
         known = {"study", "space", "select", "fidelity", "reference"}
         for k in doc:
@@ -189,6 +194,11 @@ class _StudyValidator(_Validator):
                       f"value of it), got {_show(split)}", "study")
         self.kind = kind
         space = self.space(self.table(doc, "space", required=True), protocol, select, kind, split)
+        if sampler == "grid":
+            for d in space:
+                if d.kind == "log_uniform" or (d.kind == "uniform" and d.step is None):
+                    self.fail(f"space.{d.name}", "a grid sampler needs step = s on a uniform (a log_uniform has "
+                              "no grid: use choice)", "space")
         grid_size = math.prod(len(d.grid()) for d in space) if sampler == "grid" else None
         budget = self.integer(head, "budget", grid_size, 1, MAX_BUDGET)
         if budget is None:
