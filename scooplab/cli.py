@@ -231,6 +231,7 @@ def _run_study(kind, study_file, study_dir, workers, executor, address, budget, 
     interrupted = False
     try:
         study.run()
+        closing = study.closing()
     except KeyboardInterrupt:
         interrupted = True
     except (engine.StudyRunError, pool.ExecutorError) as e:
@@ -250,6 +251,10 @@ def _run_study(kind, study_file, study_dir, workers, executor, address, budget, 
     if interrupted:
         click.echo("stopped before the end: run the same command again to resume", err=True)
         sys.exit(130)
+    if closing:
+        from scooplab.study.report import closing_lines
+
+        click.echo("\n".join(closing_lines(closing, spec.split)))
 
 
 class _StudyPrinter:
@@ -264,7 +269,8 @@ class _StudyPrinter:
         label = group_label(self.spec.split, group)
         shown = ", ".join(f"{k}={_num(v)}" for k, v in values.items())
         again = " (resumed: its finished trials are kept)" if resumed else ""
-        click.echo(f"{label + ' ' if label else ''}evaluation {number}: {shown}{again}")
+        what = number if isinstance(number, str) else f"evaluation {number}"
+        click.echo(f"{label + ' ' if label else ''}{what}: {shown}{again}")
 
     def end(self, ev, study):
         self.progress.stop()
@@ -276,6 +282,10 @@ class _StudyPrinter:
         else:
             what = (f"deviance {ev.value:.2f} on {d.get('fit_rows')} fit rows "
                     f"({d.get('fit_rows_within_15pp')} within 15 pp)")
+        if study is None:  # a closing run
+            click.echo(f"  -> success {100 * ev.value:.1f} % ({d.get('successes')}/{d.get('trials')}), "
+                       f"{ev.wall_time_s:.1f} s")
+            return
         try:
             best = study.best_trial
             shown = f"{100 * best.value:.1f} %" if self.spec.kind == "tune" else f"{best.value:.2f}"

@@ -54,7 +54,7 @@ def _same(a: Any, b: Any) -> bool:
 
 def derive(base: Protocol, values: Mapping[str, Any], *, selection: Selection | None = None,
            in_place: bool = False, name: str | None = None, repetitions: int | None = None,
-           header: str = "") -> str:
+           header: str = "", seed: int | None = None) -> str:
     """The TOML text of `base` with `values` set, narrowed to `selection`.
 
     Args:
@@ -65,11 +65,14 @@ def derive(base: Protocol, values: Mapping[str, Any], *, selection: Selection | 
         name: the derived protocol's name (default: the base's).
         repetitions: set every kept block's repetitions.
         header: comment lines (without "#") put first, after the line naming the base.
+        seed: the derived protocol's seed (default: the base's).
 
     Returns:
         TOML text; validate it with `scooplab.protocol.loads` (this function does not).
     """
     doc = parse(base)
+    if seed is not None:
+        doc["protocol"]["seed"] = seed
     defaults = doc["defaults"]
     blocks = []
     for block in doc["conditions"]:

@@ -111,22 +111,24 @@ def open_storage(url: str):
                           heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback())
 
 
-def sampler_seed(spec: StudySpec, group: Any) -> int:
-    """The sampler's seed: the study's, and for a split study the group's name (groups sample apart)."""
+def sampler_seed(spec: StudySpec, group: Any, n_before: int = 0) -> int:
+    """The sampler's seed: the study's, for a split study mixed with the group's name (groups sample apart),
+    and in a resumed session with the number of evaluations already there (a sampler seeded as at the start
+    would draw its first random points again)."""
     import zlib
 
     import numpy as np
 
     label = group_label(spec.split, group)
-    if not label:
+    if not label and not n_before:
         return spec.seed
-    return int(np.random.SeedSequence([spec.seed, zlib.crc32(label.encode())]).generate_state(1)[0])
+    return int(np.random.SeedSequence([spec.seed, zlib.crc32(label.encode()), n_before]).generate_state(1)[0])
 
 
-def make_sampler(spec: StudySpec, group: Any = None):
+def make_sampler(spec: StudySpec, group: Any = None, n_before: int = 0):
     import optuna
 
-    seed = sampler_seed(spec, group)
+    seed = sampler_seed(spec, group, n_before)
 
     if spec.sampler == "random":
         return optuna.samplers.RandomSampler(seed=seed)
@@ -314,16 +316,21 @@ class Study:
             "reference": None if self.spec.reference is None else {"source": self.spec.reference.source,
                                                                    "fit": list(self.spec.reference.fit)},
         }
-        tmp = d / ".study.json.tmp"
+        tmp = d / f".study.json.tmp-{os.getpid()}"  # two processes may start one study at once
         tmp.write_text(json.dumps(manifest, indent=2, default=str))
         os.replace(tmp, d / "study.json")
 
     def open(self, storage, group):
         import optuna
 
-        study = optuna.create_study(storage=storage, study_name=optuna_study_name(self.spec, group),
-                                    direction=self.spec.direction, sampler=make_sampler(self.spec, group),
-                                    pruner=make_pruner(self.spec), load_if_exists=True)
+        name = optuna_study_name(self.spec, group)
+        try:
+            n_before = len(optuna.load_study(study_name=name, storage=storage).get_trials(deepcopy=False))
+        except KeyError:
+            n_before = 0
+        study = optuna.create_study(storage=storage, study_name=name, direction=self.spec.direction,
+                                    sampler=make_sampler(self.spec, group, n_before), pruner=make_pruner(self.spec),
+                                    load_if_exists=True)
         config = json.loads(json.dumps(config_of(self.spec, group, self.rungs), default=str))
         old = study.user_attrs.get("scooplab_config")
         if old is None:
@@ -338,11 +345,12 @@ class Study:
     def run(self) -> list[Evaluation]:
         """Evaluate until each group's budget is spent or the user stops (KeyboardInterrupt propagates after
         the running evaluation is left to be resumed)."""
-        self.prepare()
+        Path(self.options.study_dir).mkdir(parents=True, exist_ok=True)
         storage = open_storage(self.storage_url)
+        studies = [(group, self.open(storage, group)) for group in self.groups]  # other settings: refused
+        self.prepare()  # only then: a refused session must not rewrite study.json (the report reads it)
         done: list[Evaluation] = []
-        for group in self.groups:
-            study = self.open(storage, group)
+        for group, study in studies:
             while True:
                 recover(study)
                 n, waiting = counted(study)
@@ -350,6 +358,49 @@ class Study:
                     break
                 done.append(self._one(study, storage, group))
         return done
+
+    def closing(self) -> list[dict]:
+        """The closing runs (`[closing]`): per group the best values and the baseline, each on fresh seeds,
+        into STUDY_DIR/closing/[GROUP/]best-eNNNN and .../baseline; returns one summary per group and arm."""
+        spec, c = self.spec, self.spec.closing
+        if c is None:
+            return []
+        from scooplab.study.objective import success_rate
+
+        best = best_trials(open_storage(self.storage_url), spec)
+        out = []
+        for group in self.groups:
+            if group not in best:
+                continue
+            where = dict(spec.select.where)
+            if spec.split is not None:
+                where[spec.split] = group
+            number = root_number(best[group])
+            arms = (("best", f"best-e{number:04d}", dict(best[group].params), c.seed),
+                    ("baseline", "baseline", dict(c.baseline), c.seed + 1))
+            for arm, dirname, values, seed in arms:
+                label = group_label(spec.split, group)
+                shown = ", ".join(f"{k} = {v!r}" for k, v in values.items()) or "the base protocol's own values"
+                header = (f"scooplab {spec.kind} {spec.path.name}: study {spec.name}{' ' + label if label else ''}, "
+                          f"closing run, {arm} (evaluation {number})\nvalues: {shown}")
+                text = derive(spec.protocol, values, selection=Selection(where), name=f"{spec.name}.closing-{arm}",
+                              repetitions=c.repetitions, header=header, seed=seed)
+                run_dir = Path(self.options.study_dir) / "closing" / label / dirname
+                protocol = loads(text.encode("utf-8"), run_dir / "protocol.toml")
+                if self.on_eval_start:
+                    self.on_eval_start(group, f"closing {arm}", values)
+                t0 = time.perf_counter()
+                trials, _result = self.evaluate(protocol, run_dir, None, self.options, on_start=self.on_start,
+                                                on_progress=self.on_progress)
+                if trials is None:
+                    raise KeyboardInterrupt
+                value, detail = success_rate(trials)
+                ev = Evaluation(group, f"closing {arm}", values, value, "complete", detail,
+                                time.perf_counter() - t0)
+                if self.on_eval_end:
+                    self.on_eval_end(ev, None)
+                out.append({"group": group, "arm": arm, "run_dir": run_dir, **detail})
+        return out
 
     def _one(self, study, storage, group) -> Evaluation:
         import warnings
@@ -448,20 +499,28 @@ def best_trials(storage, spec: StudySpec) -> dict[Any, Any]:
     """Each group's best finished evaluation (Optuna's best_trial), for the groups that have one."""
     import optuna
 
-    from optuna.trial import TrialState
-
     out = {}
     for group in split_values(spec):
         try:
             study = optuna.load_study(study_name=optuna_study_name(spec, group), storage=storage)
         except KeyError:  # no such study yet
             continue
-        ok = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-              if "infeasible" not in t.user_attrs and t.value is not None and math.isfinite(t.value)]
-        if ok:  # the first of equal values, as Optuna's best_trial
-            sign = -1.0 if spec.direction == "maximize" else 1.0
-            out[group] = min(ok, key=lambda t: (sign * t.value, t.number))
+        best = best_of(study, spec.direction)
+        if best is not None:
+            out[group] = best
     return out
+
+
+def best_of(study, direction: str):
+    """The best finished, feasible evaluation (the first of equal values, as Optuna's best_trial), or None."""
+    from optuna.trial import TrialState
+
+    ok = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+          if "infeasible" not in t.user_attrs and t.value is not None and math.isfinite(t.value)]
+    if not ok:
+        return None
+    sign = -1.0 if direction == "maximize" else 1.0
+    return min(ok, key=lambda t: (sign * t.value, t.number))
 
 
 def write_best(spec: StudySpec, study_dir: Path, storage) -> Path | None:

@@ -283,6 +283,12 @@ def build(study_dir: Path, fmt: str = "table", out_dir: Path | None = None, stor
         sections_md.append("\n\n".join(md))
         sections_txt.append("\n".join(txt))
         sections_tex.append("\n".join(tex))
+    closing = closing_results(study_dir, manifest, studies)
+    if closing:
+        lines = closing_lines(closing, manifest.get("split"))
+        sections_md.append("## Closing run\n\n" + lines[0] + "\n\n" + "\n".join(f"- {x.strip()}" for x in lines[1:]))
+        sections_txt.append("\n".join(lines))
+        sections_tex.append("% " + " ".join(x.strip() for x in lines))
     md_text = "\n\n".join([f"# Study {manifest['study']}", "\n".join(head), *sections_md])
     csv_text = render.render_csv(pd.concat(csv_parts, ignore_index=True)) if csv_parts else ""
     tex_text = f"% Study {manifest['study']}: " + " ".join(head) + "\n" + "\n\n".join(sections_tex)
@@ -297,3 +303,58 @@ def build(study_dir: Path, fmt: str = "table", out_dir: Path | None = None, stor
     if fmt == "latex":
         return tex_text
     return "\n\n".join(["\n".join(head), *sections_txt])
+
+
+def closing_lines(results: list[dict], split: str | None) -> list[str]:
+    """The closing runs' comparison: per group and pooled, best against baseline, Fisher exact (two-sided)."""
+    from scooplab.report.scooping_data import fisher_p
+    from scooplab.report.stats import format_p
+    from scooplab.study.engine import group_label
+
+    by_group: dict = {}
+    for r in results:
+        by_group.setdefault(repr(r["group"]), {})[r["arm"]] = r
+    lines = ["Closing run (fresh seeds; success over every trial, Fisher exact two-sided):"]
+    tot = {"best": [0, 0], "baseline": [0, 0]}
+    for arms in by_group.values():
+        if set(arms) != {"best", "baseline"}:
+            continue
+        b, a = arms["best"], arms["baseline"]
+        for arm, r in (("best", b), ("baseline", a)):
+            tot[arm][0] += r["successes"]
+            tot[arm][1] += r["trials"]
+        p = fisher_p(b["successes"], b["trials"], a["successes"], a["trials"])
+        label = group_label(split, b["group"]) or "all selected conditions"
+        lines.append(f"  {label}: best {_rate(b['successes'], b['trials'])} against baseline "
+                     f"{_rate(a['successes'], a['trials'])}, p = {format_p(p)}")
+    if len(by_group) > 1:
+        (bs, bn), (as_, an) = tot["best"], tot["baseline"]
+        lines.append(f"  pooled: best {_rate(bs, bn)} against baseline {_rate(as_, an)}, "
+                     f"p = {format_p(fisher_p(bs, bn, as_, an))}")
+    return lines
+
+
+def _rate(s: int, n: int) -> str:
+    return f"{s}/{n} ({100 * s / n:.1f} %)" if n else "0/0"
+
+
+def closing_results(study_dir: Path, manifest: dict, studies) -> list[dict]:
+    """The closing runs found in STUDY_DIR/closing for each group's current best (from their logs)."""
+    from scooplab.report.index import load_index
+    from scooplab.study.engine import best_of, group_label, root_number
+    from scooplab.study.objective import success_rate
+
+    out = []
+    for group, study in studies:
+        label = group_label(manifest.get("split"), group)
+        base = Path(study_dir) / "closing" / label
+        best = best_of(study, manifest["direction"])
+        if not base.is_dir() or best is None:
+            continue
+        for arm, run_dir in (("best", base / f"best-e{root_number(best):04d}"), ("baseline", base / "baseline")):
+            if not (run_dir / "trials").is_dir():
+                continue
+            trials, _ = load_index(run_dir)
+            value, detail = success_rate(trials)
+            out.append({"group": group, "arm": arm, "run_dir": run_dir, **detail})
+    return out

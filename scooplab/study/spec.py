@@ -12,6 +12,11 @@ the line where known, the key and what was expected.
     [select]     which of the protocol's condition combinations an evaluation runs: key = value | [values]
     [fidelity]   optional: repetitions = [r1, r2, ...] (increasing rungs; the last is the evaluation's),
                  pruner = "median" | "successive_halving", startup = evaluations before any is pruned
+    [closing]    optional: repetitions = N, baseline = { parameter = value, ... } (default: the base protocol's
+                 own values), seed (default: the protocol's + 1): after the budget, the best values and the
+                 baseline each run once more on fresh seeds, and the report tests them against each other
+                 (Fisher exact, per split group and pooled). The study chose its best on its own evaluations'
+                 noise; only this fresh run says how good the choice is.
     [reference]  calibrate only: source = "paper" | a run directory; fit = [{ key = value | [values] }, ...]
                  (the reference rows fitted, any filter matching; every other row is held out)
 
@@ -87,6 +92,13 @@ class Reference:
         return any(all(Selection(f).accepts(k, row.get(k)) for k in f) for f in self.fit)
 
 
+@dataclass(frozen=True)
+class Closing:
+    repetitions: int
+    baseline: dict[str, Any]
+    seed: int
+
+
 @dataclass
 class StudySpec:
     path: Path
@@ -104,6 +116,7 @@ class StudySpec:
     select: Selection
     fidelity: Fidelity | None = None
     reference: Reference | None = None
+    closing: Closing | None = None
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -155,7 +168,7 @@ class _StudyValidator(_Validator):
         return super().table(doc, name)
 
     def study(self, doc: dict, raw: bytes) -> StudySpec:
-        known = {"study", "space", "select", "fidelity", "reference"}
+        known = {"study", "space", "select", "fidelity", "reference", "closing"}
         for k in doc:
             if k not in known:
                 self.fail(k, f"unknown table; expected one of {', '.join(sorted(known))}")
@@ -213,8 +226,9 @@ class _StudyValidator(_Validator):
             reference = self.reference(self.table(doc, "reference", required=True), protocol)
         elif "reference" in doc:
             self.fail("reference", "a tune study has no reference table (that is for kind = \"calibrate\")")
+        closing = self.closing(self.table(doc, "closing"), protocol, space)
         spec = StudySpec(self.path, raw, name, kind, protocol, seed, budget, sampler, reps, split, description,
-                         space, select, fidelity, reference)
+                         space, select, fidelity, reference, closing)
         if not _selected_combinations(spec):
             self.fail("select", "selects none of the protocol's condition combinations", "select")
         return spec
@@ -350,6 +364,31 @@ class _StudyValidator(_Validator):
         if isinstance(startup, bool) or not isinstance(startup, int) or not 0 <= startup <= 10_000:
             self.fail("fidelity.startup", "expected an integer in 0 .. 10000", "fidelity")
         return Fidelity(tuple(rungs), pruner, startup)
+
+    def closing(self, tab: dict, protocol: Protocol, space: list[Dimension]) -> Closing | None:
+        if not tab:
+            return None
+        for k in tab:
+            if k not in ("repetitions", "baseline", "seed"):
+                self.fail(f"closing.{k}", "unknown key; expected repetitions, baseline, seed", "closing")
+        reps = tab.get("repetitions")
+        if isinstance(reps, bool) or not isinstance(reps, int) or not 1 <= reps <= 100_000:
+            self.fail("closing.repetitions", "expected an integer in 1 .. 100000", "closing")
+        baseline = tab.get("baseline", {})
+        if not isinstance(baseline, dict):
+            self.fail("closing.baseline", "expected a table of searched parameters and their values", "closing")
+        searched = {d.name for d in space}
+        declared = self._any_param(protocol)
+        for k, v in baseline.items():
+            if k not in searched:
+                self.fail("closing.baseline", f"{_show(k)} is not a searched parameter ([space])", "closing")
+            problem = declared[k].check(v)
+            if problem:
+                self.fail("closing.baseline", f"{k}: {problem}", "closing")
+        seed = tab.get("seed", protocol.seed + 1 if protocol.seed + 1 < 2**63 else 0)
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            self.fail("closing.seed", "expected an integer in 0 .. 2^63-1", "closing")
+        return Closing(reps, dict(baseline), seed)
 
     def reference(self, tab: dict, protocol: Protocol) -> Reference:
         from scooplab.study.reference import ReferenceError, key_columns, reference_rows
