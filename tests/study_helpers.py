@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -39,43 +40,30 @@ ball_speed_m_s = 0.8955
 offset_mm = [0.0, 46.0]
 """
 
-TUNE = """\
+def study_text(name: str, kind: str, space: str, select: str, *, protocol: str = "base.toml", seed: int = 1,
+               budget: int = 2, reps: int = 2, tail: str = "") -> str:
+    """A study file: [study] (random sampler), [space], [select], then `tail` (more tables)."""
+    return f"""\
 [study]
-name = "s"
-kind = "tune"
-protocol = "base.toml"
-seed = 1
-budget = 2
+name = "{name}"
+kind = "{kind}"
+protocol = "{protocol}"
+seed = {seed}
+budget = {budget}
 sampler = "random"
-repetitions = 2
+repetitions = {reps}
 
 [space]
-finger_delay_s = { uniform = [0.0, 0.1] }
+{space}
 
 [select]
-controller = "reactive"
-"""
+{select}
+{tail}"""
 
-CALIBRATE = """\
-[study]
-name = "c"
-kind = "calibrate"
-protocol = "base.toml"
-seed = 1
-budget = 2
-sampler = "random"
-repetitions = 2
 
-[space]
-joint_speed_rad_s = { uniform = [2.0, 6.0] }
-
-[select]
-ball_speed_m_s = 0.8955
-
-[reference]
-source = "paper"
-fit = [{ speed_m_s = 0.8955, offset_mm = 0 }]
-"""
+TUNE = study_text("s", "tune", "finger_delay_s = { uniform = [0.0, 0.1] }", 'controller = "reactive"')
+CALIBRATE = study_text("c", "calibrate", "joint_speed_rad_s = { uniform = [2.0, 6.0] }", "ball_speed_m_s = 0.8955",
+                       tail='\n[reference]\nsource = "paper"\nfit = [{ speed_m_s = 0.8955, offset_mm = 0 }]\n')
 
 
 def write_study(directory: Path, text: str, base: str = BASE, name: str = "s.toml") -> Path:
@@ -113,28 +101,12 @@ def scooplab(*args: str, **kwargs) -> subprocess.Popen:
                             **kwargs)
 
 
-def quick_study(directory: Path, name: str, budget: int, reps: int, offsets: str = "[0.0, 23.0]",
-                space: str = "finger_delay_s = { uniform = [0.0, 0.1] }") -> Path:
+def quick_study(directory: Path, name: str, budget: int, reps: int, offsets: str = "[0.0, 23.0]") -> Path:
     """A tune study of the quick paper B protocol's reactive trials at 0.8955 m/s (the fastest there are)."""
     path = directory / f"{name}.toml"
-    path.write_text(f"""\
-[study]
-name = "{name}"
-kind = "tune"
-protocol = "{QUICK}"
-seed = 3
-budget = {budget}
-sampler = "random"
-repetitions = {reps}
-
-[space]
-{space}
-
-[select]
-controller = "reactive"
-ball_speed_m_s = 0.8955
-offset_mm = {offsets}
-""")
+    path.write_text(study_text(name, "tune", "finger_delay_s = { uniform = [0.0, 0.1] }",
+                               f'controller = "reactive"\nball_speed_m_s = 0.8955\noffset_mm = {offsets}',
+                               protocol=str(QUICK), seed=3, budget=budget, reps=reps))
     return path
 
 
@@ -144,3 +116,17 @@ def load_optuna(study_dir: Path, name: str):
     from scooplab.study.engine import default_storage, open_storage
 
     return optuna.load_study(study_name=name, storage=open_storage(default_storage(study_dir)))
+
+
+def open_new_storages_with(other: str, here: Path, me: str, rounds: int = 3, alive=lambda: True) -> None:
+    """Open a new SQLite storage each round at the moment `other` does (a barrier of files in `here`)."""
+    from scooplab.study.engine import open_storage
+
+    for r in range(rounds):
+        (here / f"ready-{r}-{me}").touch()
+        deadline = time.monotonic() + 60
+        while not (here / f"ready-{r}-{other}").exists():
+            if time.monotonic() > deadline or not alive():
+                raise SystemExit(f"round {r}: {other} never came (it failed)")
+            time.sleep(0.0005)
+        open_storage(f"sqlite:///{here / f'study-{r}.db'}")

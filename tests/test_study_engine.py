@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -15,7 +16,7 @@ from click.testing import CliRunner
 
 from scooplab.cli import main
 from scooplab.study import engine
-from tests.study_helpers import load_optuna, quick_study, scooplab
+from tests.study_helpers import REPO, load_optuna, open_new_storages_with, quick_study, scooplab
 
 pytestmark = pytest.mark.slow
 
@@ -47,7 +48,7 @@ def test_a_study_killed_mid_evaluation_resumes_it_in_its_own_directory(tmp_path)
 
     study_file = quick_study(tmp_path, "killed", budget=2, reps=3)  # 6 trials an evaluation
     study_dir = tmp_path / "study"
-    args = ("tune", str(study_file), "-o", str(study_dir), "-j", "1")
+    args = ("tune", str(study_file), "-o", str(study_dir), "-j", "1")  # -j 2 kills its workers too, but twice as slow
     proc = scooplab(*args)
     first = study_dir / "evals" / "0000" / "trials"
     deadline = time.monotonic() + 120
@@ -57,8 +58,13 @@ def test_a_study_killed_mid_evaluation_resumes_it_in_its_own_directory(tmp_path)
             os.killpg(proc.pid, signal.SIGKILL)
             break
         time.sleep(0.01)
-    proc.communicate()  # reaped: a zombie still has its /proc entry, and would look alive
+    proc.communicate()
     assert proc.returncode == -signal.SIGKILL, "the study ended before it could be killed"
+    deadline = time.monotonic() + 30
+    with pytest.raises(ProcessLookupError):  # its workers went with it
+        while time.monotonic() < deadline:
+            os.killpg(proc.pid, 0)
+            time.sleep(0.05)
     kept = {p.name: p.stat().st_mtime_ns for p in first.glob("*.mcap")}
     assert 1 <= len(kept) < 6, "killed after the evaluation had finished"
     [running] = load_optuna(study_dir, "killed").get_trials()
@@ -102,6 +108,69 @@ def test_two_processes_share_one_study_and_its_budget(tmp_path):
     assert len(study.get_trials()) == 4 and engine.counted(study) == (4, 0)
     assert all(len(list((study_dir / d / "trials").glob("*.mcap"))) == 2 for d in dirs)
     assert all("evaluation" in out for out in outs)  # both worked on it
+
+
+def test_processes_that_open_one_new_storage_at_once_both_get_it(tmp_path):
+    # each creates the new database's tables and version rows; before the retry in open_storage most such
+    # starts lost the race ("table studies already exists", a duplicate version row) and ended the session
+    import sys
+
+    code = ("import sys; from pathlib import Path; from tests.study_helpers import open_new_storages_with as f; "
+            "f('test', Path(sys.argv[1]), 'child')")
+    child = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stderr=subprocess.PIPE, text=True,
+                             cwd=REPO)
+    try:
+        open_new_storages_with("child", tmp_path, "test", alive=lambda: child.poll() is None)
+    except BaseException:
+        child.kill()
+        raise
+    finally:
+        _, err = child.communicate(timeout=120)
+    assert child.returncode == 0, err
+
+
+def test_an_owner_is_dead_once_it_has_exited_even_unreaped():
+    import socket
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
+    owner = {"host": socket.gethostname(), "pid": child.pid, "start": engine._start_ticks(child.pid)}
+    assert owner["start"] is not None and not engine.owner_is_dead(owner)
+    assert engine.owner_is_dead({**owner, "start": str(int(owner["start"]) + 1)})  # the pid of another process
+    assert not engine.owner_is_dead({**owner, "host": "elsewhere"})  # another host's: judged by its heartbeat
+    child.stdin.close()
+    deadline = time.monotonic() + 30
+    stat = Path(f"/proc/{child.pid}/stat")
+    while stat.read_text().rsplit(")", 1)[1].split()[0] != "Z":  # exited, not yet reaped
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    assert engine.owner_is_dead(owner)  # a zombie (its parent has not waited for it) is not alive
+    child.wait()
+    assert engine.owner_is_dead(owner) and engine.owner_is_dead(engine.owner_here()) is False
+
+
+@pytest.mark.filterwarnings("ignore:Heartbeat of storage")  # the engine beats itself (engine._Heartbeat)
+def test_a_retry_does_not_inherit_its_dead_owner(tmp_path):
+    import socket
+    import sys
+
+    import optuna
+
+    storage = engine.open_storage(engine.default_storage(tmp_path))
+    study = optuna.create_study(storage=storage, study_name="retry")
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    first = study.ask()
+    first.suggest_float("x", 0.0, 1.0)
+    first.set_user_attr("owner", {"host": socket.gethostname(), "pid": gone.pid, "start": "1"})
+    first.set_user_attr("eval_dir", "evals/0000")
+    assert engine.recover(study) == 1
+    taken = study.ask()  # the retry: RUNNING, for a moment without its new owner
+    frozen = storage.get_trial(taken._trial_id)
+    assert engine.root_number(frozen) == 0 and frozen.params == first.params
+    assert frozen.user_attrs == {"eval_dir": "evals/0000"}
+    assert engine.recover(study) == 0  # another process's recover in that moment leaves it to its taker
+    assert storage.get_trial(taken._trial_id).state.name == "RUNNING"
 
 
 def _fake(protocol, run_dir, reps, options, on_start=None, on_progress=None):

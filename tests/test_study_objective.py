@@ -11,6 +11,7 @@ import pytest
 from scooplab.study.objective import compare_rows, deviance, g_statistic, success_rate
 from scooplab.study.reference import reference_rows, row_key, rows_of_trials
 from scooplab.study.spec import Reference
+from tests.study_helpers import study_text
 
 
 def test_g_statistic_by_hand():
@@ -106,29 +107,16 @@ def test_rows_of_a_trial_index_are_table1_rows():
 
 
 # -- what Optuna is told ----------------------------------------------------------------------------------
-CAL = """\
-[study]
-name = "heldout"
-kind = "calibrate"
-protocol = "base.toml"
-seed = 11
-budget = 4
-sampler = "random"
-repetitions = 4
-
-[space]
-joint_speed_rad_s = { uniform = [2.0, 6.0] }
-
-[select]
-ball_speed_m_s = 0.8955
-
+CAL = study_text("heldout", "calibrate", "joint_speed_rad_s = { uniform = [2.0, 6.0] }", "ball_speed_m_s = 0.8955",
+                 seed=11, budget=4, reps=4, tail="""
 [fidelity]
 repetitions = [2, 4]
 
 [reference]
 source = "paper"
-fit = [{ offset_mm = 0, speed_m_s = 0.8955, delay_ms = [0, 133] }, { offset_mm = 0, speed_m_s = 0.8955, group = "reactive" }]
-"""
+fit = [{ offset_mm = 0, speed_m_s = 0.8955, delay_ms = [0, 133] },
+       { offset_mm = 0, speed_m_s = 0.8955, group = "reactive" }]
+""")
 
 
 def _run_study(tmp_path, held_out):
@@ -182,3 +170,13 @@ def test_optuna_is_told_the_fit_rows_deviance_only(tmp_path):
         assert [t.params for t in study.trials] == [t.params for t in signal.trials]
         assert [t.value for t in study.trials] == [t.value for t in signal.trials]
         assert [t.intermediate_values for t in study.trials] == [t.intermediate_values for t in signal.trials]
+
+
+def test_fit_rows_the_selection_never_runs_are_named():
+    ran = [r for r in _sim(SIM) if r["group"] == "predictive"]  # no reactive row at all, not even errors
+    total, detail = deviance("B", ran, REF, FIT)
+    assert total == math.inf
+    assert detail["fit_rows_unselected"] == 1 and "reactive" in detail["unselected_example"]
+    errors_only = [r if r["group"] == "predictive" else {**r, "successes": 0, "n": 0, "errors": 3} for r in _sim(SIM)]
+    total, detail = deviance("B", errors_only, REF, FIT)  # ran, but every trial an error: infinite, not unselected
+    assert total == math.inf and "fit_rows_unselected" not in detail

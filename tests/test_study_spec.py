@@ -22,10 +22,12 @@ def _error(directory, text, base=BASE) -> tuple[StudyError, str]:
     return e, shown
 
 
-def test_the_shipped_tactile_studies_load():
-    for name, kind, budget in (("tactile-calibrate-small", "calibrate", 3), ("tactile-fig3-tune", "tune", 24)):
-        spec = load(STUDIES / f"{name}.toml")
-        assert (spec.kind, spec.budget, spec.name) == (kind, budget, name)
+def test_the_shipped_studies_load():
+    specs = {path.stem: load(path) for path in sorted(STUDIES.glob("*.toml"))}
+    assert {"tactile-calibrate-small", "tactile-fig3-tune", "scooping-tune"} <= set(specs)
+    assert all(spec.name == name for name, spec in specs.items())
+    small = specs["tactile-calibrate-small"]
+    assert (small.kind, small.budget, small.rungs()) == ("calibrate", 3, (3,))  # what test_study_e2e runs
 
 
 def test_small_studies_load(tmp_path):
@@ -125,17 +127,20 @@ def test_errors_name_file_line_key_and_expectation(tmp_path, case):
     assert e.line == (line_of(text, start) if start else None), shown
 
 
-def test_a_missing_study_table_and_an_unreadable_file(tmp_path):
-    e, shown = _error(tmp_path, '[select]\ncontroller = "reactive"\n')
-    assert e.key == "study" and "missing the [study] table" in shown
-    with pytest.raises(StudyError, match="cannot read"):
-        load(tmp_path / "absent.toml")
-    bad = tmp_path / "bin.toml"
-    bad.write_bytes(b"\xff\xfe\x00[study]")
-    with pytest.raises(StudyError, match="UTF-8"):
-        load(bad)
-    e, shown = _error(tmp_path, TUNE.replace("seed = 1", "seed = = 1"))
-    assert e.line == 5 and "TOML syntax error" in shown
+@pytest.mark.parametrize("content, key, fragment, line", [
+    (None, "", "cannot read", None),
+    (b"\xff\xfe\x00[study]", "", "not UTF-8", None),
+    (TUNE.replace("seed = 1", "seed = = 1").encode(), "", "TOML syntax error", 5),
+    (b'[select]\ncontroller = "reactive"\n', "study", "missing the [study] table", None),
+])
+def test_unreadable_files_and_a_missing_study_table(tmp_path, content, key, fragment, line):
+    path = tmp_path / "s.toml"
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(StudyError) as info:
+        load(path)
+    assert (info.value.key, info.value.line) == (key, line) and fragment in str(info.value)
+    assert "\n" not in str(info.value)
 
 
 def test_a_bad_base_protocol_is_named_in_the_one_line(tmp_path):

@@ -98,17 +98,42 @@ def eval_dir(study_dir: Path, spec_split: str | None, group: Any, number: int) -
 def open_storage(url: str):
     """Optuna's RDB storage with the heartbeat and retry that resume relies on."""
     import optuna
-    from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
+    from optuna.storages import RDBStorage
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {}
     import warnings
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        warnings.simplefilter("ignore", FutureWarning)
-        return RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S,
-                          heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback())
+    from sqlalchemy.exc import IntegrityError, OperationalError, ProgrammingError
+
+    for attempt in range(5):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                warnings.simplefilter("ignore", FutureWarning)
+                return RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S,
+                                  heartbeat_stale_trial_callback=_Retry())
+        except (IntegrityError, OperationalError, ProgrammingError) as e:
+            # two processes starting one new study create its tables (and version rows) at the same moment:
+            # the loser's "table ... already exists" / duplicate row goes away once the winner is done
+            if attempt == 4 or not (isinstance(e, IntegrityError) or "already exists" in str(e)):
+                raise
+            time.sleep(0.1 * (attempt + 1))
+
+
+class _Retry:
+    """Optuna's RetryHeartbeatStaleTrialCallback, except that the retry does not inherit the dead owner: copied
+    over, it made the retry look orphaned (so another process's `recover` failed it again, while the process that
+    had just taken it ran it) in the moment between `ask` and the new owner being set."""
+
+    def __call__(self, study, trial) -> None:
+        import copy
+
+        from optuna.storages import RetryHeartbeatStaleTrialCallback
+
+        trial = copy.deepcopy(trial)
+        trial.user_attrs = {k: v for k, v in trial.user_attrs.items() if k != "owner"}
+        RetryHeartbeatStaleTrialCallback()(study, trial)
 
 
 def sampler_seed(spec: StudySpec, group: Any, n_before: int = 0) -> int:
@@ -177,10 +202,12 @@ def config_of(spec: StudySpec, group: Any, rungs: tuple) -> dict:
 
 # -- owners and heartbeats -----------------------------------------------------------------------------------
 def _start_ticks(pid: int) -> str | None:
-    """A process's start time (clock ticks since boot, Linux): a pid reused later has another."""
+    """A process's start time (clock ticks since boot, Linux): a pid reused later has another. None for a
+    process that is gone, or has exited and waits for its parent to reap it (a zombie: state Z)."""
     try:
         with open(f"/proc/{pid}/stat", "rb") as f:
-            return f.read().rsplit(b")", 1)[1].split()[19].decode()
+            fields = f.read().rsplit(b")", 1)[1].split()
+        return None if fields[0] == b"Z" else fields[19].decode()
     except (OSError, IndexError):
         return None
 
@@ -232,7 +259,7 @@ def recover(study) -> int:
     import warnings
 
     import optuna
-    from optuna.storages import RetryHeartbeatStaleTrialCallback, fail_stale_trials
+    from optuna.storages import fail_stale_trials
     from optuna.trial import TrialState
 
     with warnings.catch_warnings():
@@ -246,7 +273,7 @@ def recover(study) -> int:
                 except optuna.exceptions.UpdateFinishedTrialError:
                     won = False  # another process got there first
                 if won:
-                    RetryHeartbeatStaleTrialCallback()(study, study._storage.get_trial(t._trial_id))
+                    _Retry()(study, study._storage.get_trial(t._trial_id))
                     n += 1
     return n
 
@@ -466,6 +493,10 @@ class Study:
             if trials is None:
                 raise KeyboardInterrupt  # the runner stopped on Ctrl-C / SIGTERM / a full disk
             value, detail = self.objective(trials)
+            if detail.get("fit_rows_unselected"):
+                raise StudyRunError(f"{detail['fit_rows_unselected']} fit row(s) of the reference have no trial "
+                                    f"in evaluation {number} (e.g. {detail['unselected_example']}): the study's "
+                                    "[select] does not run them; narrow the fit rows or widen the selection")
             for k, v in detail.items():
                 trial.set_user_attr(k, v)
             trial.set_user_attr("rungs_done", step + 1)

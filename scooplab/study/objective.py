@@ -78,5 +78,10 @@ def deviance(paper: str, sim: Iterable[dict], ref: Iterable[dict], reference: Re
     missing = [r for r in rows if not r["sim_n"]]
     total = math.inf if missing else sum(r["g"] for r in rows)
     within = sum(1 for r in rows if r["within_15pp"])
-    return total, {"fit_rows": len(rows), "fit_rows_within_15pp": within, "fit_rows_missing": len(missing),
-                   "fit_sim_trials": sum(r["sim_n"] for r in rows)}
+    ran = {row_key(paper, r) for r in fit_sim}
+    unselected = [k for k in (row_key(paper, r) for r in fit_ref) if k not in ran]  # not even an error trial
+    detail = {"fit_rows": len(rows), "fit_rows_within_15pp": within, "fit_rows_missing": len(missing),
+              "fit_sim_trials": sum(r["sim_n"] for r in rows)}
+    if unselected:
+        detail.update(fit_rows_unselected=len(unselected), unselected_example=str(unselected[0]))
+    return total, detail

@@ -44,6 +44,7 @@ SAMPLERS = ("tpe", "cmaes", "random", "grid")
 PRUNERS = ("median", "successive_halving")
 DISTRIBUTIONS = ("uniform", "log_uniform", "int", "choice")
 MAX_BUDGET = 100_000
+MAX_GRID = 100_000  # points of one stepped dimension (a grid is built in memory)
 
 
 class StudyError(ProtocolError):
@@ -338,6 +339,8 @@ class _StudyValidator(_Validator):
                 self.fail(key, "expected step > 0 (an integer for int)", "space")
             if step > hi - lo:
                 self.fail(key, "expected step <= high - low", "space")
+            if (hi - lo) / step >= MAX_GRID:
+                self.fail(key, f"expected at most {MAX_GRID} steps between low and high", "space")
         if kind == "int":
             return Dimension(name, kind, int(lo), int(hi), step=int(step or 1))
         return Dimension(name, kind, float(lo), float(hi), step=None if step is None else float(step))
