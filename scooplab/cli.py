@@ -432,15 +432,38 @@ def list_(protocol, reps):
                    f"{reps or c.repetitions} reps -> {n} trials")
 
 
+def _is_study_file(path: Path) -> bool:
+    """A TOML file with a [study] table (read cheaply: the validators read it again, with their limits)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(1 << 20)
+    except (OSError, ValueError):
+        return False
+    return any(line.strip().startswith("[study]") for line in head.decode("utf-8", "replace").splitlines())
+
+
 @main.command()
 @click.argument("protocol", type=click.Path(path_type=Path))
 def validate(protocol):
-    """Check PROTOCOL without running it (exit 2 and one line naming the problem if it is bad).
+    """Check PROTOCOL (or a study file) without running it (exit 2 and one line naming the problem if bad).
 
     \b
     Example:
       scooplab validate protocols/tactile/fig3.toml
+      scooplab validate protocols/studies/scooping-tune.toml
     """
+    if _is_study_file(protocol):
+        from scooplab.study.spec import StudyError
+        from scooplab.study.spec import load as load_study
+
+        try:
+            spec = load_study(protocol)
+        except StudyError as e:
+            _fail(str(e))
+        groups = f", split by {spec.split}" if spec.split else ""
+        click.echo(f"{protocol}: valid {spec.kind} study over {spec.protocol.path.name}, budget {spec.budget}"
+                   f"{groups}: " + "; ".join(d.describe() for d in spec.space))
+        return
     proto = _load(protocol)
     n = sum(cond.repetitions for cond, *_ in proto.combinations())  # counted, not built: 2e6 trials take ms
     click.echo(f"{protocol}: valid, {n} trials")

@@ -188,3 +188,13 @@ def test_a_study_runs_only_with_its_own_command(tmp_path):
     result, lines = _cli("calibrate", tune, "-o", tmp_path / "out")
     assert result.exit_code == 2 and lines == [f"error: {tune}: a tune study: run it with scooplab tune"]
     assert not (tmp_path / "out").exists()  # refused before anything is written
+
+
+def test_validate_takes_study_files(tmp_path):
+    good = write_study(tmp_path, TUNE)
+    result, _ = _cli("validate", good)
+    assert result.exit_code == 0 and "valid tune study" in result.output
+    text, change, *_ = CASES["bad kind"]
+    bad = write_study(tmp_path, _apply(text, change), name="bad.toml")
+    result, lines = _cli("validate", bad)
+    assert result.exit_code == 2 and len(lines) == 1 and lines[0].startswith(f"error: {bad}")
