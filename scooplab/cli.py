@@ -254,7 +254,8 @@ def _run_study(kind, study_file, study_dir, workers, executor, address, budget, 
     if closing:
         from scooplab.study.report import closing_lines
 
-        click.echo("\n".join(closing_lines(closing, spec.split)))
+        baseline = spec.closing.baseline or "the base protocol's own values"
+        click.echo("\n".join(closing_lines(closing, spec.split, baseline)))
 
 
 class _StudyPrinter:

@@ -342,6 +342,9 @@ class Study:
             "space": [d_.name for d_ in self.spec.space], "rungs": list(self.rungs), "budget": self.budget,
             "reference": None if self.spec.reference is None else {"source": self.spec.reference.source,
                                                                    "fit": list(self.spec.reference.fit)},
+            "closing": None if self.spec.closing is None else {
+                "repetitions": self.spec.closing.repetitions, "seed": self.spec.closing.seed,
+                "baseline": self.spec.closing.baseline or "the base protocol's own values"},
         }
         tmp = d / f".study.json.tmp-{os.getpid()}"  # two processes may start one study at once
         tmp.write_text(json.dumps(manifest, indent=2, default=str))

@@ -134,15 +134,17 @@ def _figures(study, out_dir: Path, stem: str, space: list[str], title: str, ylab
                 continue
             axes = list(ax.flat) if hasattr(ax, "flat") else [ax]
             for a in axes:
-                a.set_ylabel(ylabel)
+                a.set_ylabel("")
+                a.set_title("")
+            axes[0].set_ylabel(ylabel)
             fig = axes[0].figure
             fig.suptitle(f"{title}: {'optimisation history' if name == 'history' else 'objective against each value'}")
             if name == "history":
-                axes[0].set_title("")
                 axes[0].set_xlabel("evaluation")
                 axes[0].xaxis.set_major_locator(MaxNLocator(integer=True))
-            fig.set_size_inches(max(6.0, 3.2 * len(space)) if name == "slice" else 7.0, 4.0)
-            fig.tight_layout()
+            if name == "history" or len(space) == 1:  # optuna places a multi-panel slice plot's colour bar
+                fig.set_size_inches(7.0, 4.0)           # itself: resizing would lay the panels over it
+                fig.tight_layout()
             path = out_dir / f"{stem}{name}.png"
             fig.savefig(path, dpi=110)
             plt.close(fig)
@@ -213,7 +215,7 @@ def build(study_dir: Path, fmt: str = "table", out_dir: Path | None = None, stor
                  "as failures)" if kind == "tune" else
                  "binomial deviance, the summed G statistic of each fit row's 2x2 table (minimised)")
     head = [f"Study {manifest['study']} ({kind}): {objective}.",
-            f"Base protocol {manifest['base_protocol']}; searched: {', '.join(space)}; repetitions per "
+            f"Base protocol {_shown_path(manifest['base_protocol'])}; searched: {', '.join(space)}; repetitions per "
             f"condition and evaluation: {manifest['rungs'][-1] or 'the protocol’s'}"
             f"{' (rungs ' + str(manifest['rungs']) + ')' if len(manifest['rungs']) > 1 else ''}; "
             f"budget {manifest['budget']}{' per ' + manifest['split'] + ' value' if manifest.get('split') else ''}."]
@@ -285,7 +287,7 @@ def build(study_dir: Path, fmt: str = "table", out_dir: Path | None = None, stor
         sections_tex.append("\n".join(tex))
     closing = closing_results(study_dir, manifest, studies)
     if closing:
-        lines = closing_lines(closing, manifest.get("split"))
+        lines = closing_lines(closing, manifest.get("split"), (manifest.get("closing") or {}).get("baseline"))
         sections_md.append("## Closing run\n\n" + lines[0] + "\n\n" + "\n".join(f"- {x.strip()}" for x in lines[1:]))
         sections_txt.append("\n".join(lines))
         sections_tex.append("% " + " ".join(x.strip() for x in lines))
@@ -305,16 +307,34 @@ def build(study_dir: Path, fmt: str = "table", out_dir: Path | None = None, stor
     return "\n\n".join(["\n".join(head), *sections_txt])
 
 
-def closing_lines(results: list[dict], split: str | None) -> list[str]:
+def _p(p: float) -> str:
+    from scooplab.report.stats import format_p
+
+    text = format_p(p)
+    return f"p {text}" if text.startswith("<") else f"p = {text}"
+
+
+def _shown_path(path: str) -> str:
+    """A path relative to the working directory when it is under it (reports are pasted; machines differ)."""
+    try:
+        return str(Path(path).relative_to(Path.cwd()))
+    except ValueError:
+        return path
+
+
+def closing_lines(results: list[dict], split: str | None, baseline: Any = None) -> list[str]:
     """The closing runs' comparison: per group and pooled, best against baseline, Fisher exact (two-sided)."""
     from scooplab.report.scooping_data import fisher_p
-    from scooplab.report.stats import format_p
     from scooplab.study.engine import group_label
 
     by_group: dict = {}
     for r in results:
         by_group.setdefault(repr(r["group"]), {})[r["arm"]] = r
-    lines = ["Closing run (fresh seeds; success over every trial, Fisher exact two-sided):"]
+    if isinstance(baseline, dict):
+        baseline = ", ".join(f"{k} = {v!r}" for k, v in baseline.items())
+    against = f" against the baseline ({baseline})" if baseline else ""
+    lines = [f"Closing run: the best values{against}, each on fresh seeds; success over every trial, Fisher "
+             "exact two-sided:"]
     tot = {"best": [0, 0], "baseline": [0, 0]}
     for arms in by_group.values():
         if set(arms) != {"best", "baseline"}:
@@ -326,11 +346,11 @@ def closing_lines(results: list[dict], split: str | None) -> list[str]:
         p = fisher_p(b["successes"], b["trials"], a["successes"], a["trials"])
         label = group_label(split, b["group"]) or "all selected conditions"
         lines.append(f"  {label}: best {_rate(b['successes'], b['trials'])} against baseline "
-                     f"{_rate(a['successes'], a['trials'])}, p = {format_p(p)}")
+                     f"{_rate(a['successes'], a['trials'])}, {_p(p)}")
     if len(by_group) > 1:
         (bs, bn), (as_, an) = tot["best"], tot["baseline"]
         lines.append(f"  pooled: best {_rate(bs, bn)} against baseline {_rate(as_, an)}, "
-                     f"p = {format_p(fisher_p(bs, bn, as_, an))}")
+                     f"{_p(fisher_p(bs, bn, as_, an))}")
     return lines
 
 
