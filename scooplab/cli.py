@@ -160,7 +160,8 @@ class _Progress:
         self.stop()
         self._bar = Progress(TextColumn(self.label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                              TextColumn("eta"), TimeRemainingColumn(), TextColumn("{task.fields[rate]}"),
-                             transient=self.transient)
+                             transient=self.transient,
+                             disable=self.transient and not sys.stdout.isatty())  # a log file gets no blank lines
         self._bar.start()
         self._task = self._bar.add_task("run", total=n_todo, rate="")
         self._t0 = time.perf_counter()
