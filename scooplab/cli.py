@@ -210,6 +210,7 @@ def _study_options(f):
 
 def _run_study(kind, study_file, study_dir, workers, executor, address, budget, reps, storage, rerun):
     from scooplab.runner import pool
+    from scooplab.runner.run_dir import RunDirError
     from scooplab.study import engine
     from scooplab.study.spec import StudyError
     from scooplab.study.spec import load as load_study
@@ -235,9 +236,12 @@ def _run_study(kind, study_file, study_dir, workers, executor, address, budget, 
         closing = study.closing()
     except KeyboardInterrupt:
         interrupted = True
-    except (engine.StudyRunError, pool.ExecutorError) as e:
+    except (engine.StudyRunError, pool.ExecutorError, RunDirError) as e:
         progress.stop()
         _fail(str(e))
+    except OSError as e:  # the study directory cannot be written (a full disk, no permission)
+        progress.stop()
+        _fail(f"{study_dir}: {e.strerror or e}")
     except Exception as e:  # the storage (a database URL that does not answer, a locked file)
         progress.stop()
         if type(e).__module__.startswith(("sqlalchemy", "optuna")):

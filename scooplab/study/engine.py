@@ -407,12 +407,13 @@ class Study:
                 where[spec.split] = group
             number = root_number(best[group])
             arms = (("best", f"best-e{number:04d}", dict(best[group].params), c.seed),
-                    ("baseline", "baseline", dict(c.baseline), c.seed + 1))
+                    ("baseline", "baseline", dict(c.baseline), (c.seed + 1) % 2**63))
             for arm, dirname, values, seed in arms:
                 label = group_label(spec.split, group)
                 shown = ", ".join(f"{k} = {v!r}" for k, v in values.items()) or "the base protocol's own values"
+                which = f" (evaluation {number})" if arm == "best" else ""  # the baseline's text never changes
                 header = (f"scooplab {spec.kind} {spec.path.name}: study {spec.name}{' ' + label if label else ''}, "
-                          f"closing run, {arm} (evaluation {number})\nvalues: {shown}")
+                          f"closing run, {arm}{which}\nvalues: {shown}")
                 text = derive(spec.protocol, values, selection=Selection(where), name=f"{spec.name}.closing-{arm}",
                               repetitions=c.repetitions, header=header, seed=seed)
                 run_dir = Path(self.options.study_dir) / "closing" / label / dirname
