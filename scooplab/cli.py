@@ -445,7 +445,8 @@ def _is_study_file(path: Path) -> bool:
             head = f.read(1 << 20)
     except (OSError, ValueError):
         return False
-    return any(line.strip().startswith("[study]") for line in head.decode("utf-8", "replace").splitlines())
+    heads = {line.strip().split("#")[0].strip() for line in head.decode("utf-8", "replace").splitlines()}
+    return "[study]" in heads and "[protocol]" not in heads  # both: the protocol validator names the odd table
 
 
 @main.command()

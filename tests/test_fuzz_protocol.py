@@ -238,7 +238,8 @@ hostile_keys = st.one_of(TEXT, st.sampled_from(ESCAPES), st.sampled_from(
 
 
 # Real protocols to mutate, comments and all: the shipped ones and the golden logs' (generated ones too).
-SEED_FILES = sorted((Path(sim.__file__).parents[1] / "protocols").glob("*/*.toml"))
+SEED_FILES = sorted(f for f in (Path(sim.__file__).parents[1] / "protocols").glob("*/*.toml")
+                    if f.parent.name != "studies")  # study files: tests/test_fuzz_study.py
 SEED_FILES += sorted((Path(__file__).parent / "golden").glob("*.toml"))
 SEED_TEXTS = [f.read_bytes() for f in SEED_FILES]
 SEED_DOCS = [tomllib.loads(t.decode()) for t in SEED_TEXTS]
