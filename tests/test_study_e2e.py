@@ -7,6 +7,8 @@ import pytest
 from click.testing import CliRunner
 
 from scooplab.cli import main
+from scooplab.log.mcap_io import read_meta, read_trial
+from scooplab.protocol import loads
 from scooplab.study import engine
 from tests.study_helpers import STUDIES, load_optuna
 
@@ -44,6 +46,10 @@ def test_the_small_calibration_end_to_end(tmp_path):
         assert any("offset_mm=46" in p.name for p in trials)  # the held-out rows were run, not fitted
         assert names is None or [p.name for p in trials] == names  # the same trials (seeds) in each evaluation
         names = [p.name for p in trials]
+        meta = read_meta(trials[0])  # the sampled value reaches the trial's parameters and its attached protocol
+        assert meta["params"]["joint_speed_rad_s"] == t.params["joint_speed_rad_s"]
+        attached = loads(read_trial(trials[0]).attachments["protocol.toml"])
+        assert attached.defaults["joint_speed_rad_s"] == t.params["joint_speed_rad_s"]
         assert "PASS  rejudge" in _ok("replay", trials[0])
     assert "PASS  resim" in _ok("replay", trials[-1], "--resim")
 
