@@ -202,38 +202,48 @@ def declared_defaults(scene: str, controller: str | None, criterion: str) -> dic
 def load(path: str | Path) -> Protocol:
     """Read and validate a protocol file. Raises ProtocolError with a one-line message."""
     path = Path(path)
-    try:
-        # Read at most one byte past the limit: stat's size is 0 for /dev/zero, a pipe or a /proc file,
-        # and reading those whole never ends.
-        with open(path, "rb") as f:
-            raw = f.read(MAX_FILE_BYTES + 1)
-    except OSError as e:
-        raise ProtocolError(path, f"cannot read: {e.strerror or e}") from None
-    except ValueError as e:  # a path with a NUL byte
-        raise ProtocolError(path, f"cannot read: {e}") from None
-    return loads(raw, path)
+    return loads(read_limited(path), path)
 
 
 def loads(raw: bytes, path: str | Path = "<protocol>") -> Protocol:
     """Validate protocol text (bytes of a TOML file)."""
+    text, doc = parse_toml(raw, path)
+    return _Validator(path, text).protocol(doc, raw)
+
+
+def read_limited(path: Path, error: type[ProtocolError] = ProtocolError) -> bytes:
+    """A TOML file's bytes, at most one past MAX_FILE_BYTES; an unreadable file raises `error` (one line)."""
+    try:
+        # Read at most one byte past the limit: stat's size is 0 for /dev/zero, a pipe or a /proc file,
+        # and reading those whole never ends.
+        with open(path, "rb") as f:
+            return f.read(MAX_FILE_BYTES + 1)
+    except OSError as e:
+        raise error(path, f"cannot read: {e.strerror or e}") from None
+    except ValueError as e:  # a path with a NUL byte
+        raise error(path, f"cannot read: {e}") from None
+
+
+def parse_toml(raw: bytes, path: str | Path, error: type[ProtocolError] = ProtocolError) -> tuple[str, dict]:
+    """(text, document) of untrusted TOML bytes (protocols and study files), every problem an `error` whose
+    message is one line: too large, not UTF-8, dotted too deeply, a syntax error (with its line), too deep."""
     if len(raw) > MAX_FILE_BYTES:
-        raise ProtocolError(path, f"file is larger than {MAX_FILE_BYTES} bytes")
+        raise error(path, f"file is larger than {MAX_FILE_BYTES} bytes")
     try:
         text = raw.decode("utf-8")
         if text.count(".") - len(_DECIMAL.findall(text)) > MAX_DOTS:
-            raise ProtocolError(path, f"more than {MAX_DOTS} '.' outside numbers (keys dotted this deeply are "
-                                "refused: the TOML parser would take minutes)")
-        doc = tomllib.loads(text)
+            raise error(path, f"more than {MAX_DOTS} '.' outside numbers (keys dotted this deeply are "
+                        "refused: the TOML parser would take minutes)")
+        return text, tomllib.loads(text)
     except UnicodeDecodeError:
-        raise ProtocolError(path, "not UTF-8 text") from None
+        raise error(path, "not UTF-8 text") from None
     except tomllib.TOMLDecodeError as e:
         m = re.search(r"\(at line (\d+)", str(e))
-        raise ProtocolError(path, f"TOML syntax error: {e}", line=int(m.group(1)) if m else None) from None
+        raise error(path, f"TOML syntax error: {e}", line=int(m.group(1)) if m else None) from None
     except RecursionError:
-        raise ProtocolError(path, "TOML nested too deeply") from None
+        raise error(path, "TOML nested too deeply") from None
     except ValueError as e:  # tomllib lets int() refuse a literal of more than 4300 digits
-        raise ProtocolError(path, f"TOML value out of range: {e}") from None
-    return _Validator(path, text).protocol(doc, raw)
+        raise error(path, f"TOML value out of range: {e}") from None
 
 
 class _Validator:

@@ -28,7 +28,6 @@ not fitted.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,7 +35,7 @@ from typing import Any
 from scooplab import controllers
 from scooplab.derived import Selection, _same
 from scooplab.params import Param, finite_number
-from scooplab.protocol import MAX_FILE_BYTES, NAME_RE, Protocol, ProtocolError, _show, _Validator, all_params
+from scooplab.protocol import NAME_RE, Protocol, ProtocolError, _show, _Validator, all_params, parse_toml, read_limited
 from scooplab.protocol import load as load_protocol
 
 KINDS = ("tune", "calibrate")
@@ -135,27 +134,8 @@ class StudySpec:
 def load(path: str | Path) -> StudySpec:
     """Read and validate a study file and its base protocol. Raises StudyError (one line)."""
     path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            raw = f.read(MAX_FILE_BYTES + 1)
-    except OSError as e:
-        raise StudyError(path, f"cannot read: {e.strerror or e}") from None
-    except ValueError as e:
-        raise StudyError(path, f"cannot read: {e}") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise StudyError(path, f"file is larger than {MAX_FILE_BYTES} bytes")
-    try:
-        text = raw.decode("utf-8")
-        doc = tomllib.loads(text)
-    except UnicodeDecodeError:
-        raise StudyError(path, "not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as e:
-        import re
-
-        m = re.search(r"\(at line (\d+)", str(e))
-        raise StudyError(path, f"TOML syntax error: {e}", line=int(m.group(1)) if m else None) from None
-    except (RecursionError, ValueError) as e:
-        raise StudyError(path, f"TOML not readable: {type(e).__name__}") from None
+    raw = read_limited(path, StudyError)
+    text, doc = parse_toml(raw, path, StudyError)
     return _StudyValidator(path, text).study(doc, raw)
 
 
