@@ -180,3 +180,17 @@ def test_fit_rows_the_selection_never_runs_are_named():
     errors_only = [r if r["group"] == "predictive" else {**r, "successes": 0, "n": 0, "errors": 3} for r in _sim(SIM)]
     total, detail = deviance("B", errors_only, REF, FIT)  # ran, but every trial an error: infinite, not unselected
     assert total == math.inf and "fit_rows_unselected" not in detail
+
+
+def test_closing_lines_test_best_against_baseline_per_group_and_pooled():
+    from scipy.stats import fisher_exact
+
+    from scooplab.study.report import closing_lines
+
+    results = [{"group": g, "arm": arm, "successes": s, "trials": 30}
+               for g, arm, s in (("a", "best", 14), ("a", "baseline", 2), ("b", "best", 3), ("b", "baseline", 0))]
+    lines = closing_lines(results, "object", {"lead_time_s": 0.17})
+    assert "baseline (lead_time_s = 0.17)" in lines[0]
+    assert lines[1].startswith("  object=a: best 14/30 (46.7 %) against baseline 2/30 (6.7 %), p <0.001")
+    p_b = fisher_exact([[3, 27], [0, 30]])[1]
+    assert lines[2].endswith(f"p = {p_b:.3f}") and lines[3].startswith("  pooled: best 17/60")

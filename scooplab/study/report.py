@@ -89,7 +89,8 @@ def _fmt(v: Any, digits: int = 4) -> str:
 
 
 def _display(table: pd.DataFrame, kind: str) -> pd.DataFrame:
-    out = pd.DataFrame({c: [_fmt(v) for v in table[c]] for c in table.columns if c != "eval_dir"})
+    hidden = {"eval_dir"} | ({"successes"} if kind != "tune" else set())  # a calibration's are per row, below
+    out = pd.DataFrame({c: [_fmt(v) for v in table[c]] for c in table.columns if c not in hidden})
     if kind == "tune" and len(table):
         out["objective"] = [_fmt(v) if not isinstance(v, float) or math.isnan(v) else f"{100 * v:.1f} %"
                             for v in table["objective"]]
