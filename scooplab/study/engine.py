@@ -520,7 +520,8 @@ class Study:
         paper = self.spec.protocol.paper
         if self._reference_rows is None:
             self._reference_rows = reference_rows(paper, self.spec.reference.source)
-        return deviance(paper, rows_of_trials(paper, trials), self._reference_rows, self.spec.reference)
+        value, detail = deviance(paper, rows_of_trials(paper, trials), self._reference_rows, self.spec.reference)
+        return value, {**detail, "trials": len(trials)}  # every trial the evaluation ran, held-out rows' too
 
 
 def _masked(url: str) -> str:

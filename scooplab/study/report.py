@@ -72,7 +72,7 @@ def evaluations_table(study, space: list[str]) -> pd.DataFrame:
         value = t.value if t.value is not None else (
             t.intermediate_values[max(t.intermediate_values)] if t.intermediate_values else math.nan)
         row["objective"] = value
-        row["trials"] = t.user_attrs.get("trials", t.user_attrs.get("fit_sim_trials", math.nan))
+        row["trials"] = t.user_attrs.get("trials", math.nan)
         row["successes"] = t.user_attrs.get("successes", math.nan)
         row["wall_time_s"] = t.user_attrs.get("wall_time_s", math.nan)
         row["eval_dir"] = t.user_attrs.get("eval_dir", "")
