@@ -234,8 +234,8 @@ def _run_study(kind, study_file, study_dir, workers, executor, address, budget, 
     try:
         study.run()
         closing = study.closing()
-    except KeyboardInterrupt:
-        interrupted = True
+    except KeyboardInterrupt as e:
+        interrupted = getattr(e, "reason", "") or True
     except (engine.StudyRunError, pool.ExecutorError, RunDirError) as e:
         progress.stop()
         _fail(str(e))
@@ -254,6 +254,8 @@ def _run_study(kind, study_file, study_dir, workers, executor, address, budget, 
         click.echo(f"best values: {best}  (scooplab run {best} for a full run of them)")
     click.echo(f"report: scooplab report {study_dir}")
     if interrupted:
+        if isinstance(interrupted, str):  # the runner's reason (e.g. trials that could not be written)
+            click.echo(f"note: {interrupted}", err=True)
         click.echo("stopped before the end: run the same command again to resume", err=True)
         sys.exit(130)
     if closing:

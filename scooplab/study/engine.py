@@ -49,6 +49,15 @@ class StudyRunError(Exception):
     """The study cannot go on (another study's settings in this storage, an evaluation that failed); one line."""
 
 
+class EvaluationStopped(KeyboardInterrupt):
+    """The runner stopped an evaluation (Ctrl-C, SIGTERM, trials that cannot be written): it stays RUNNING in the
+    storage, to be resumed by the next session. `reason`: the runner's last note, if any."""
+
+    def __init__(self, reason: str = ""):
+        super().__init__(reason)
+        self.reason = reason
+
+
 @dataclass
 class StudyOptions:
     study_dir: Path
@@ -421,10 +430,10 @@ class Study:
                 if self.on_eval_start:
                     self.on_eval_start(group, f"closing {arm}", values)
                 t0 = time.perf_counter()
-                trials, _result = self.evaluate(protocol, run_dir, None, self.options, on_start=self.on_start,
-                                                on_progress=self.on_progress)
+                trials, result = self.evaluate(protocol, run_dir, None, self.options, on_start=self.on_start,
+                                               on_progress=self.on_progress)
                 if trials is None:
-                    raise KeyboardInterrupt
+                    raise EvaluationStopped(result.notes[-1] if result.notes else "")
                 value, detail = success_rate(trials)
                 ev = Evaluation(group, f"closing {arm}", values, value, "complete", detail,
                                 time.perf_counter() - t0)
@@ -453,6 +462,9 @@ class Study:
                 value, detail, state = self._evaluate(trial, group, number, values)
             except KeyboardInterrupt:
                 raise  # left RUNNING: the next start resumes it (its owner is gone by then)
+            except StudyRunError:
+                study.tell(trial, state=TrialState.FAIL)
+                raise
             except Exception as e:
                 study.tell(trial, state=TrialState.FAIL)
                 raise StudyRunError(f"evaluation {number} failed: {type(e).__name__}: {e}") from e
@@ -494,8 +506,8 @@ class Study:
         for step, reps in enumerate(self.rungs):
             trials, result = self.evaluate(protocol, run_dir, reps if reps != final else None, self.options,
                                            on_start=self.on_start, on_progress=self.on_progress)
-            if trials is None:
-                raise KeyboardInterrupt  # the runner stopped on Ctrl-C / SIGTERM / a full disk
+            if trials is None:  # the runner stopped on Ctrl-C / SIGTERM / a full disk
+                raise EvaluationStopped(result.notes[-1] if result.notes else "")
             value, detail = self.objective(trials)
             if detail.get("fit_rows_unselected"):
                 raise StudyRunError(f"{detail['fit_rows_unselected']} fit row(s) of the reference have no trial "
