@@ -290,16 +290,28 @@ class _Validator:
             self.fail(name, "expected a table")
         return value
 
+    def known_keys(self, tab: dict, table: str, allowed: tuple[str, ...]) -> None:
+        """Fail on the first key of [table] that is not in `allowed`."""
+        for k in tab:
+            if k not in allowed:
+                self.fail(f"{table}.{k}", f"unknown key; expected {', '.join(allowed)}", table)
+
+    def integer(self, tab: dict, table: str, key: str, default, lo: int, hi: int, shown: str = ""):
+        """[table]'s integer `key` in lo .. hi (`default` when absent)."""
+        v = tab.get(key, default)
+        if v is default:
+            return v
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            self.fail(f"{table}.{key}", f"expected an integer in {lo} .. {shown or hi}", table)
+        return v
+
     def protocol(self, doc: dict, raw: bytes) -> Protocol:
         known = {"protocol", "physics", "defaults", "noise", "conditions", "outcome"}
         for k in doc:
             if k not in known:
                 self.fail(k, f"unknown table; expected one of {', '.join(sorted(known))}")
         head = self.table(doc, "protocol", required=True)
-        for k in head:
-            if k not in ("name", "paper", "scene", "seed", "description"):
-                self.fail(f"protocol.{k}", "unknown key; expected name, paper, scene, seed, description",
-                          "protocol")
+        self.known_keys(head, "protocol", ("name", "paper", "scene", "seed", "description"))
         name = head.get("name")
         if not isinstance(name, str) or not NAME_RE.fullmatch(name):  # match's "$" would allow a final "\n"
             self.fail("protocol.name", "expected a name of letters, digits, '_', '.', '-' (1-80 characters)",
@@ -311,9 +323,7 @@ class _Validator:
         if not isinstance(scene, str) or scene not in sim.SCENES:  # a list or table is not even hashable
             self.fail("protocol.scene", f"unknown scene {_show(scene)}; expected one of {', '.join(sim.SCENES)}",
                       "protocol")
-        seed = head.get("seed", 0)
-        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
-            self.fail("protocol.seed", "expected an integer in 0 .. 2^63-1", "protocol")
+        seed = self.integer(head, "protocol", "seed", 0, 0, 2**63 - 1, shown="2^63-1")
         description = head.get("description", "")
         if not isinstance(description, str):
             self.fail("protocol.description", "expected a string", "protocol")

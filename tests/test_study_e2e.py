@@ -9,7 +9,7 @@ from click.testing import CliRunner
 from scooplab.cli import main
 from scooplab.log.mcap_io import read_meta, read_trial
 from scooplab.protocol import loads
-from scooplab.study import engine
+from scooplab.study import storage
 from tests.study_helpers import STUDIES, load_optuna
 
 pytestmark = pytest.mark.slow
@@ -28,7 +28,7 @@ def test_the_small_calibration_end_to_end(tmp_path):
         ["evaluation 0", "evaluation 1", "evaluation 2"]
 
     study = load_optuna(study_dir, "tactile-calibrate-small")
-    assert engine.counted(study) == (3, 0)
+    assert storage.counted(study) == (3, 0)
     complete = [t for t in study.trials if t.state.name == "COMPLETE"]
     assert len(complete) == 3 and all(t.value < float("inf") for t in complete)
     assert all(t.user_attrs["fit_rows"] == 8 and t.user_attrs["fit_rows_missing"] == 0 for t in complete)

@@ -15,7 +15,7 @@ import pytest
 from click.testing import CliRunner
 
 from scooplab.cli import main
-from scooplab.study import engine
+from scooplab.study import engine, storage
 from tests.study_helpers import REPO, load_optuna, open_new_storages_with, quick_study, scooplab
 
 pytestmark = pytest.mark.slow
@@ -73,14 +73,14 @@ def test_a_study_killed_mid_evaluation_resumes_it_in_its_own_directory(tmp_path)
     out = _wait(scooplab(*args))
     assert "evaluation 0:" in out
     study = load_optuna(study_dir, "killed")
-    assert engine.counted(study) == (2, 0)
+    assert storage.counted(study) == (2, 0)
     complete = _complete(study)
     assert len(complete) == 2
     dirs = [t.user_attrs["eval_dir"] for t in complete]
     assert sorted(set(dirs)) == sorted(dirs) and "evals/0000" in dirs  # the retry reused evaluation 0's directory
     assert _eval_dirs_on_disk(study_dir) == set(dirs)
     retry = next(t for t in complete if t.user_attrs["eval_dir"] == "evals/0000")
-    assert engine.root_number(retry) == 0 and retry.number > 0
+    assert storage.root_number(retry) == 0 and retry.number > 0
     assert retry.params == running.params  # the same values, so the same derived protocol
     assert [t.state.name for t in study.get_trials() if t.number == 0] == ["FAIL"]
     # the evaluation's trials are complete, and those finished before the kill were kept, not run again
@@ -105,7 +105,7 @@ def test_two_processes_share_one_study_and_its_budget(tmp_path):
     dirs = sorted(t.user_attrs["eval_dir"] for t in complete)
     assert len(complete) == 4, (dirs, outs)  # at most budget + 1 could start in a race (engine.py's docstring)
     assert len(set(dirs)) == 4 and _eval_dirs_on_disk(study_dir) == set(dirs)
-    assert len(study.get_trials()) == 4 and engine.counted(study) == (4, 0)
+    assert len(study.get_trials()) == 4 and storage.counted(study) == (4, 0)
     assert all(len(list((study_dir / d / "trials").glob("*.mcap"))) == 2 for d in dirs)
     assert all("evaluation" in out for out in outs)  # both worked on it
 
@@ -134,43 +134,43 @@ def test_an_owner_is_dead_once_it_has_exited_even_unreaped():
     import sys
 
     child = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
-    owner = {"host": socket.gethostname(), "pid": child.pid, "start": engine._start_ticks(child.pid)}
-    assert owner["start"] is not None and not engine.owner_is_dead(owner)
-    assert engine.owner_is_dead({**owner, "start": str(int(owner["start"]) + 1)})  # the pid of another process
-    assert not engine.owner_is_dead({**owner, "host": "elsewhere"})  # another host's: judged by its heartbeat
+    owner = {"host": socket.gethostname(), "pid": child.pid, "start": storage._start_ticks(child.pid)}
+    assert owner["start"] is not None and not storage.owner_is_dead(owner)
+    assert storage.owner_is_dead({**owner, "start": str(int(owner["start"]) + 1)})  # the pid of another process
+    assert not storage.owner_is_dead({**owner, "host": "elsewhere"})  # another host's: judged by its heartbeat
     child.stdin.close()
     deadline = time.monotonic() + 30
     stat = Path(f"/proc/{child.pid}/stat")
     while stat.read_text().rsplit(")", 1)[1].split()[0] != "Z":  # exited, not yet reaped
         assert time.monotonic() < deadline
         time.sleep(0.01)
-    assert engine.owner_is_dead(owner)  # a zombie (its parent has not waited for it) is not alive
+    assert storage.owner_is_dead(owner)  # a zombie (its parent has not waited for it) is not alive
     child.wait()
-    assert engine.owner_is_dead(owner) and engine.owner_is_dead(engine.owner_here()) is False
+    assert storage.owner_is_dead(owner) and storage.owner_is_dead(storage.owner_here()) is False
 
 
-@pytest.mark.filterwarnings("ignore:Heartbeat of storage")  # the engine beats itself (engine._Heartbeat)
+@pytest.mark.filterwarnings("ignore:Heartbeat of storage")  # the engine beats itself (storage.Heartbeat)
 def test_a_retry_does_not_inherit_its_dead_owner(tmp_path):
     import socket
     import sys
 
     import optuna
 
-    storage = engine.open_storage(engine.default_storage(tmp_path))
-    study = optuna.create_study(storage=storage, study_name="retry")
+    rdb = storage.open_storage(storage.default_storage(tmp_path))
+    study = optuna.create_study(storage=rdb, study_name="retry")
     gone = subprocess.Popen([sys.executable, "-c", "pass"])
     gone.wait()
     first = study.ask()
     first.suggest_float("x", 0.0, 1.0)
     first.set_user_attr("owner", {"host": socket.gethostname(), "pid": gone.pid, "start": "1"})
     first.set_user_attr("eval_dir", "evals/0000")
-    assert engine.recover(study) == 1
+    assert storage.recover(study) == 1
     taken = study.ask()  # the retry: RUNNING, for a moment without its new owner
-    frozen = storage.get_trial(taken._trial_id)
-    assert engine.root_number(frozen) == 0 and frozen.params == first.params
+    frozen = rdb.get_trial(taken._trial_id)
+    assert storage.root_number(frozen) == 0 and frozen.params == first.params
     assert frozen.user_attrs == {"eval_dir": "evals/0000"}
-    assert engine.recover(study) == 0  # another process's recover in that moment leaves it to its taker
-    assert storage.get_trial(taken._trial_id).state.name == "RUNNING"
+    assert storage.recover(study) == 0  # another process's recover in that moment leaves it to its taker
+    assert rdb.get_trial(taken._trial_id).state.name == "RUNNING"
 
 
 def _fake(protocol, run_dir, reps, options, on_start=None, on_progress=None):

@@ -394,15 +394,6 @@ def compare(run_dirs: Sequence[str | Path], fmt: str = "table", *, labels: Seque
                               label="tab:compare-" + "-".join(_safe_label(x) for x in labs))
     csv = render.render_csv(table)
     if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "compare.csv").write_text(csv, encoding="utf-8")
-        (out / "compare.md").write_text(md + "\n", encoding="utf-8")
-        (out / "compare.tex").write_text(tex + "\n", encoding="utf-8")
-    if fmt == "csv":
-        return csv
-    if fmt == "md":
-        return md
-    if fmt == "latex":
-        return f"% {title}\n{tex}"
-    return "\n".join([title, "", render.render_text(disp, align=_align(disp)), NOTE, "", *summary])
+        render.write_outputs(out_dir, ("compare.csv", csv), ("compare.md", md), ("compare.tex", tex))
+    text = "\n".join([title, "", render.render_text(disp, align=_align(disp)), NOTE, "", *summary])
+    return render.pick_format(fmt, table=text, md=md, csv=csv, latex=f"% {title}\n{tex}")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from pathlib import Path
 from typing import Any, Protocol
 
 import pandas as pd
@@ -284,3 +285,17 @@ def render_table(df: pd.DataFrame, fmt: str, *, align: str | None = None) -> str
     if fmt == "latex":
         return render_latex(df, align=align)
     raise ValueError(f"unknown format {fmt!r}; expected one of {FORMATS}")
+
+
+def write_outputs(out_dir: Path | str, csv: tuple[str, str], md: tuple[str, str], tex: tuple[str, str]) -> None:
+    """Write a report's (file name, text) CSV, Markdown and LaTeX into `out_dir` (made if missing)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / csv[0]).write_text(csv[1], encoding="utf-8")
+    (out / md[0]).write_text(md[1] + "\n", encoding="utf-8")
+    (out / tex[0]).write_text(tex[1] + "\n", encoding="utf-8")
+
+
+def pick_format(fmt: str, *, table: str, md: str, csv: str, latex: str) -> str:
+    """The text of `fmt` among a report's renderings (one of FORMATS)."""
+    return {"table": table, "md": md, "csv": csv, "latex": latex}[fmt]

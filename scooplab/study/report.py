@@ -37,7 +37,7 @@ def _manifest(study_dir: Path) -> dict:
 def _load_studies(manifest: dict, storage_url: str | None):
     import optuna
 
-    from scooplab.study.engine import open_storage
+    from scooplab.study.storage import open_storage
 
     url = storage_url or manifest.get("storage", "")
     if "***" in url:
@@ -59,7 +59,7 @@ def _load_studies(manifest: dict, storage_url: str | None):
 def evaluations_table(study, space: list[str]) -> pd.DataFrame:
     """One row per evaluation (a retried evaluation once, its last attempt): number, state, the values, the
     objective, the trials it ran, its wall time and directory."""
-    from scooplab.study.engine import root_number
+    from scooplab.study.storage import root_number
 
     last: dict[int, Any] = {}
     for t in study.get_trials(deepcopy=False):
@@ -296,16 +296,9 @@ def build(study_dir: Path, fmt: str = "table", out_dir: Path | None = None, stor
     csv_text = render.render_csv(pd.concat(csv_parts, ignore_index=True)) if csv_parts else ""
     tex_text = f"% Study {manifest['study']}: " + " ".join(head) + "\n" + "\n\n".join(sections_tex)
     if out_dir is not None:
-        (out_dir / "evaluations.csv").write_text(csv_text, encoding="utf-8")
-        (out_dir / "report.md").write_text(md_text + "\n", encoding="utf-8")
-        (out_dir / "report.tex").write_text(tex_text + "\n", encoding="utf-8")
-    if fmt == "md":
-        return md_text
-    if fmt == "csv":
-        return csv_text
-    if fmt == "latex":
-        return tex_text
-    return "\n\n".join(["\n".join(head), *sections_txt])
+        render.write_outputs(out_dir, ("evaluations.csv", csv_text), ("report.md", md_text), ("report.tex", tex_text))
+    return render.pick_format(fmt, table="\n\n".join(["\n".join(head), *sections_txt]), md=md_text, csv=csv_text,
+                              latex=tex_text)
 
 
 def _p(p: float) -> str:
@@ -362,8 +355,9 @@ def _rate(s: int, n: int) -> str:
 def closing_results(study_dir: Path, manifest: dict, studies) -> list[dict]:
     """The closing runs found in STUDY_DIR/closing for each group's current best (from their logs)."""
     from scooplab.report.index import load_index
-    from scooplab.study.engine import best_of, group_label, root_number
+    from scooplab.study.engine import group_label
     from scooplab.study.objective import success_rate
+    from scooplab.study.storage import best_of, root_number
 
     out = []
     for group, study in studies:

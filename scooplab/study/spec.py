@@ -154,10 +154,8 @@ class _StudyValidator(_Validator):
             if k not in known:
                 self.fail(k, f"unknown table; expected one of {', '.join(sorted(known))}")
         head = self.table(doc, "study", required=True)
-        keys = ("name", "kind", "protocol", "seed", "budget", "sampler", "repetitions", "split", "description")
-        for k in head:
-            if k not in keys:
-                self.fail(f"study.{k}", f"unknown key; expected one of {', '.join(keys)}", "study")
+        self.known_keys(head, "study", ("name", "kind", "protocol", "seed", "budget", "sampler", "repetitions",
+                                        "split", "description"))
         name = head.get("name")
         if not isinstance(name, str) or not NAME_RE.fullmatch(name):
             self.fail("study.name", "expected a name of letters, digits, '_', '.', '-' (1-80 characters)", "study")
@@ -172,11 +170,11 @@ class _StudyValidator(_Validator):
             protocol = load_protocol(base_path)
         except ProtocolError as e:
             self.fail("study.protocol", f"the base protocol: {e}", "study")
-        seed = self.integer(head, "seed", 0, 0, 2**63 - 1)
+        seed = self.integer(head, "study", "seed", 0, 0, 2**63 - 1)
         sampler = head.get("sampler", "tpe")
         if sampler not in SAMPLERS:
             self.fail("study.sampler", f"expected one of {', '.join(SAMPLERS)}, got {_show(sampler)}", "study")
-        reps = self.integer(head, "repetitions", None, 1, 100_000)
+        reps = self.integer(head, "study", "repetitions", None, 1, 100_000)
         description = head.get("description", "")
         if not isinstance(description, str):
             self.fail("study.description", "expected a string", "study")
@@ -194,7 +192,7 @@ class _StudyValidator(_Validator):
                     self.fail(f"space.{d.name}", "a grid sampler needs step = s on a uniform (a log_uniform has "
                               "no grid: use choice)", "space")
         grid_size = math.prod(len(d.grid()) for d in space) if sampler == "grid" else None
-        budget = self.integer(head, "budget", grid_size, 1, MAX_BUDGET)
+        budget = self.integer(head, "study", "budget", grid_size, 1, MAX_BUDGET)
         if budget is None:
             self.fail("study.budget", "expected the number of evaluations (an integer >= 1)", "study")
         if grid_size is not None and budget > grid_size:
@@ -213,14 +211,6 @@ class _StudyValidator(_Validator):
         if not _selected_combinations(spec):
             self.fail("select", "selects none of the protocol's condition combinations", "select")
         return spec
-
-    def integer(self, tab: dict, key: str, default, lo: int, hi: int):
-        v = tab.get(key, default)
-        if v is default:
-            return v
-        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-            self.fail(f"study.{key}", f"expected an integer in {lo} .. {hi}", "study")
-        return v
 
     def _declared(self, protocol: Protocol, controller: str | None) -> dict[str, Param]:
         return all_params(protocol.scene, controller, protocol.criterion)
@@ -328,9 +318,7 @@ class _StudyValidator(_Validator):
     def fidelity(self, tab: dict, reps: int | None) -> Fidelity | None:
         if not tab:
             return None
-        for k in tab:
-            if k not in ("repetitions", "pruner", "startup"):
-                self.fail(f"fidelity.{k}", "unknown key; expected repetitions, pruner, startup", "fidelity")
+        self.known_keys(tab, "fidelity", ("repetitions", "pruner", "startup"))
         rungs = tab.get("repetitions")
         if (not isinstance(rungs, list) or len(rungs) < 2
                 or not all(isinstance(r, int) and not isinstance(r, bool) and 1 <= r <= 100_000 for r in rungs)
@@ -343,19 +331,15 @@ class _StudyValidator(_Validator):
         pruner = tab.get("pruner", "median")
         if pruner not in PRUNERS:
             self.fail("fidelity.pruner", f"expected one of {', '.join(PRUNERS)}", "fidelity")
-        startup = tab.get("startup", 4)
-        if isinstance(startup, bool) or not isinstance(startup, int) or not 0 <= startup <= 10_000:
-            self.fail("fidelity.startup", "expected an integer in 0 .. 10000", "fidelity")
+        startup = self.integer(tab, "fidelity", "startup", 4, 0, 10_000)
         return Fidelity(tuple(rungs), pruner, startup)
 
     def closing(self, tab: dict, protocol: Protocol, space: list[Dimension]) -> Closing | None:
         if not tab:
             return None
-        for k in tab:
-            if k not in ("repetitions", "baseline", "seed"):
-                self.fail(f"closing.{k}", "unknown key; expected repetitions, baseline, seed", "closing")
-        reps = tab.get("repetitions")
-        if isinstance(reps, bool) or not isinstance(reps, int) or not 1 <= reps <= 100_000:
+        self.known_keys(tab, "closing", ("repetitions", "baseline", "seed"))
+        reps = self.integer(tab, "closing", "repetitions", None, 1, 100_000)
+        if reps is None:
             self.fail("closing.repetitions", "expected an integer in 1 .. 100000", "closing")
         baseline = tab.get("baseline", {})
         if not isinstance(baseline, dict):
@@ -368,17 +352,13 @@ class _StudyValidator(_Validator):
             problem = declared[k].check(v)
             if problem:
                 self.fail("closing.baseline", f"{k}: {problem}", "closing")
-        seed = tab.get("seed", protocol.seed + 1 if protocol.seed + 1 < 2**63 else 0)
-        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
-            self.fail("closing.seed", "expected an integer in 0 .. 2^63-1", "closing")
+        seed = self.integer(tab, "closing", "seed", (protocol.seed + 1) % 2**63, 0, 2**63 - 1, shown="2^63-1")
         return Closing(reps, dict(baseline), seed)
 
     def reference(self, tab: dict, protocol: Protocol) -> Reference:
         from scooplab.study.reference import ReferenceError, key_columns, reference_rows
 
-        for k in tab:
-            if k not in ("source", "fit"):
-                self.fail(f"reference.{k}", "unknown key; expected source, fit", "reference")
+        self.known_keys(tab, "reference", ("source", "fit"))
         if protocol.paper not in ("A", "B"):
             self.fail("study.protocol", "a calibration compares with a paper's Table I: the base protocol "
                       "names no paper", "study")
