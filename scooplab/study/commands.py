@@ -9,8 +9,6 @@ from pathlib import Path
 
 import click
 
-from scooplab.cli import _fail, _interrupt, _Progress
-
 
 def _study_options(f):
     for opt in reversed([
@@ -39,6 +37,8 @@ def _study_options(f):
 
 
 def _run_study(kind, study_file, study_dir, workers, executor, address, budget, reps, storage, rerun):
+    # here, not at the top: cli.py registers these commands as it loads (also as __main__, `python -m scooplab.cli`)
+    from scooplab.cli import _fail, _interrupt, _Progress
     from scooplab.runner import pool
     from scooplab.runner.run_dir import RunDirError
     from scooplab.study import engine
