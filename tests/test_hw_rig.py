@@ -52,15 +52,17 @@ def test_the_emulated_rig_protocol_scoops_a_simulated_object_end_to_end(tmp_path
     # scooped: the simulated Go stone scoop succeeds 27/30 at 4 kHz; this world runs at 2 kHz in real time
     assert set(df["outcome"]) <= {"success", "failure"}
     assert (df["outcome"] == "success").sum() >= 1
-    # the control loop over the emulated serial links with the PyBullet world behind them: 410-430 Hz on an
-    # otherwise idle machine (the world's contacts cost a core of their own); the report prints it
-    assert (df["loop_hz_mean"] > 200).all()
+    # the control loop's rate is measured and reported, not asserted: it is the machine's speed (410-430 Hz on an
+    # idle machine one day, 97-200 Hz on slower ones); its summary is the logged loop periods' own mean
     for path in df["path"]:
         verdicts = {v.check: v for v in replay(path, resim=True)}
         assert verdicts["controller"].ok and verdicts["rejudge"].ok and verdicts["resim"].skipped
         log = read_trial(path)
         assert {"obs", "cmd", "truth", "truth_poses"} <= set(log.channels)
         assert {"obj.z", "obj_pinched", "world_lag_s", "loop_dt_s", "vbus_L_v"} <= set(log.channels["truth"].fields)
+        dt = log.channels["truth"].column("loop_dt_s")[2:]  # as the summary: the first ticks include the arming
+        row = df[df["path"] == path].iloc[0]
+        assert (dt > 0).all() and row["loop_hz_mean"] == pytest.approx(1.0 / dt.mean(), rel=1e-9)
     success = df[df["outcome"] == "success"]
     assert success["object_pinched.t"].notna().all()
     text = build(tmp_path / "run")
@@ -79,16 +81,22 @@ def plant():
     assert _emulator_pids() == []
 
 
+CALL_S = 0.1  # the emulator shares 2 cores with the test: rig-emulated.toml's deadline, not the real rig's 20 ms
+
+
 def _params(**extra):
     ctrl = controllers.REGISTRY["scooping"]
-    return {**{k: v.default for k, v in ctrl.PARAMS.items()}, "emulate": True, **extra}
+    return {**{k: v.default for k, v in ctrl.PARAMS.items()}, "emulate": True, "emulated_call_timeout_s": CALL_S,
+            **extra}
 
 
-def _run_ticks(plant, ctrl, obs, n):
+def _run_ticks(plant, ctrl, obs, n, done=None):
     for _ in range(n):
         plant.apply(ctrl.step(obs))
         plant.advance()
         obs = plant.observe()
+        if done is not None:
+            done.append(obs["t"])
     return obs
 
 
@@ -99,10 +107,15 @@ def test_a_board_that_stops_answering_stops_the_arm_disarms_and_locks_the_rig(pl
     obs = _run_ticks(plant, ctrl, obs, 150)  # armed, settling on the prescoop set points
     (pid,) = _emulator_pids()
     os.kill(pid, signal.SIGSTOP)  # both boards fall silent mid-trial
+    done: list[float] = []
     t0 = time.monotonic()
-    with pytest.raises(HardwareError, match="no reply"):
-        _run_ticks(plant, ctrl, obs, 100)
-    assert time.monotonic() - t0 < 0.1  # detected (a 20 ms call deadline) and the stop sequence done
+    with pytest.raises(HardwareError, match=r"no reply .* within \d+ ms"):
+        _run_ticks(plant, ctrl, obs, 100, done)
+    # caught by the first tick's call deadline (a tick whose replies were already in flight may complete), and the
+    # stop sequence bounded by its calls' deadlines: the arm's stop and two silent disarms; the bound is loose on
+    # purpose, as the machine's speed is not under test (a 20 ms deadline took under 0.1 s on an idle machine)
+    assert len(done) <= 1
+    assert time.monotonic() - t0 < 20 * CALL_S
     rec = plant.stops[-1]
     assert rec.steps[0][1] == "arm.stopl" and rec.steps[0][2]  # the arm first, and it stopped
     assert plant.arm.profile.v_cmd == [0.0, 0.0, 0.0]

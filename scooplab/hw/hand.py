@@ -90,10 +90,14 @@ class RigHand:
             ax.set_gains(pos_gain=cmd[f"{name}.pos_gain"], vel_gain=cmd[f"{name}.vel_gain"], vel_integrator_gain=0.0)
             ax.set_input_filter_bandwidth(cmd[f"{name}.bandwidth"])
             ax.set_input_pos(self.cfg.from_reference(name, here[name][0]))
-            ax.enable_watchdog(self.cfg.watchdog_timeout_s)
             self._sent[name] = (cmd[f"{name}.pos_gain"], cmd[f"{name}.vel_gain"], cmd[f"{name}.bandwidth"])
-        for name in AXES:
+        # each watchdog is enabled just before its axis enters closed loop, not during the configuration of the
+        # others: that took 4 axes x 6 verified writes, and on a loaded machine outlasted the timeout in IDLE
+        for i, name in enumerate(AXES):
+            self._axis[name].enable_watchdog(self.cfg.watchdog_timeout_s)
             self._axis[name].request_state(E.AXIS_STATE_CLOSED_LOOP_CONTROL)
+            for armed in AXES[:i]:
+                self._axis[armed].feed_watchdog()  # the axes already in closed loop wait for their first set point
         self.armed = True
 
     def command(self, cmd: dict[str, float]) -> None:

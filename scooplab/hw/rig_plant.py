@@ -58,7 +58,8 @@ PARAMS: dict[str, Param] = {
     "stop_acc_m_s2": Param(5.0, "deceleration of the arm's emergency stop, m/s^2 (the scripts' stopl(5))", lo=0.1,
                            hi=25.0),
     "emulated_call_timeout_s": Param(0.02, "deadline of every board and world call of an emulated rig, s (a real "
-                                     "rig's is its rig file's timing.call_timeout_s; the same 20 ms default)",
+                                     "rig's is its rig file's timing.call_timeout_s; the same 20 ms default); its "
+                                     "watchdog timeout is 5 of these, at least 0.1 s",
                                      lo=0.001, hi=5.0),
     "world": Param(False, "with emulate = true: the boards drive paper A's PyBullet hand and object, the arm is "
                    "the scene's carriage, and the log carries the scene's ground truth"),
@@ -109,8 +110,11 @@ class RigPlant:
             if P["rig"]:
                 raise HardwareError("rig: give either a rig file or emulate = true, not both")
             paths = self._start_emulator(P["world"])
+            # the watchdog at least 5 call deadlines: one late reply must not starve it (a rig file's default 0.1 s)
+            call_s = float(P["emulated_call_timeout_s"])
             cfg = rc.loads(f'[boards]\nL = "{paths[0]}"\nR = "{paths[1]}"\n'
-                           f'[timing]\ncall_timeout_s = {P["emulated_call_timeout_s"]!r}\n', "<emulated rig>")
+                           f'[timing]\ncall_timeout_s = {call_s!r}\nwatchdog_timeout_s = {max(0.1, 5 * call_s)!r}\n',
+                           "<emulated rig>")
         else:
             if not P["rig"]:
                 raise HardwareError("rig: no rig file given (parameter `rig`) and emulate is false")
