@@ -68,15 +68,24 @@ def test_arming_holds_where_the_axes_are_and_set_points_arrive_in_reference_turn
     assert raw != pytest.approx(now["L0"][0], abs=1e-3)
 
 
+def _quiet(emu, settle_s: float = 0.01) -> int:
+    """The emulator's count of handled lines once it has taken none for `settle_s`."""
+    n = emu.lines_handled
+    while True:
+        time.sleep(settle_s)
+        if emu.lines_handled == n:
+            return n
+        n = emu.lines_handled
+
+
 def test_gains_are_written_only_when_they_change(rig):
     emu, cfg, hand = rig
     _, cmd = _first_command()
     hand.arm(cmd)
-    lines = emu.lines_handled
+    lines = _quiet(emu)  # arming ends with watchdog feeds, which have no reply: let the emulator take them
     for _ in range(10):
         hand.command(cmd)
-    time.sleep(0.01)
-    assert emu.lines_handled - lines == 10 * 4  # one `p` per axis per tick, nothing else
+    assert _quiet(emu) - lines == 10 * 4  # one `p` per axis per tick, nothing else
     hand.command({**cmd, "R0.pos_gain": 80.0})
     assert hand.boards["R"].read_float("axis0.controller.config.pos_gain") == 80.0
 
