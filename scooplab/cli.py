@@ -59,8 +59,9 @@ def main():
                    "the CPUs of the local Ray instance the run starts.")
 @click.option("--reps", type=click.IntRange(1, 100_000), default=None,
               help="Override the repetitions of every condition (for quick looks).")
-@click.option("--rerun", type=click.Choice(["all", "failures", "none"]), default="all", show_default=True,
-              help="Which trials also get a Rerun recording (.rrd).")
+@click.option("--rerun", type=click.Choice(["all", "failures", "none"]), default="none", show_default=True,
+              help="Which trials also get a Rerun recording (.rrd) as they run. Any trial's recording can be "
+                   "built later from its MCAP: scooplab replay TRIAL --rerun OUT.rrd (~0.1 s).")
 @click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True,
               help="Where trials run: this machine's processes, or Ray tasks (needs the ray extra).")
 @click.option("--address", default=None, metavar="ADDR",
@@ -74,8 +75,8 @@ def main():
 def run(protocol, run_dir, workers, reps, rerun, executor, address, report, assignments):
     """Run every trial of PROTOCOL (default: the embedded quick paper B protocol).
 
-    Each finished trial is RUN_DIR/trials/<trial-id>.mcap (+ .rrd). Running the same command on the same
-    RUN_DIR resumes: finished trials are kept, missing or partial ones run.
+    Each finished trial is RUN_DIR/trials/<trial-id>.mcap (+ .rrd with --rerun). Running the same command on
+    the same RUN_DIR resumes: finished trials are kept, missing or partial ones run.
 
     \b
     Example:
@@ -106,6 +107,9 @@ def run(protocol, run_dir, workers, reps, rerun, executor, address, report, assi
     counts = ", ".join(f"{v} {k}" for k, v in finished.items()) or "nothing new"
     click.echo(f"{result.already_done + sum(finished.values())} of {result.total} trials finished "
                f"({counts} this time) in {run_dir}")
+    if rerun == "none" and finished:
+        click.echo("no Rerun recordings (--rerun failures|all writes them as trials run); any trial's, from its log: "
+                   "scooplab replay TRIAL.mcap --rerun TRIAL.rrd")
     if result.interrupted:
         click.echo("stopped before the end: run the same command again to resume", err=True)
         sys.exit(130 if result.counts.get(pool.UNWRITTEN, 0) == 0 else 1)

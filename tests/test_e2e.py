@@ -157,9 +157,11 @@ def test_cli_run_report_replay(tmp_path):
     proto = tmp_path / "tiny.toml"
     proto.write_text(TINY.replace("offset_mm = [0.0, 46.0]", "offset_mm = [0.0]"))
     runner = CliRunner()
-    r = runner.invoke(main, ["run", str(proto), "-o", str(tmp_path / "run"), "-j", "1", "--rerun", "none"])
+    r = runner.invoke(main, ["run", str(proto), "-o", str(tmp_path / "run"), "-j", "1"])
     assert r.exit_code == 0, r.output
     assert "3 of 3 trials finished" in r.output and "Table I" in r.output
+    # recordings are on demand by default: none written, and the run says how to build one
+    assert not list((tmp_path / "run" / "trials").glob("*.rrd")) and "--rerun TRIAL.rrd" in r.output
     assert (tmp_path / "run" / "report" / "table1.csv").exists()
     r = runner.invoke(main, ["report", str(tmp_path / "run"), "--format", "csv"])
     assert r.exit_code == 0 and r.output.startswith("offset_mm,speed_m_s,delay_ms,control_n")

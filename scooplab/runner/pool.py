@@ -96,9 +96,42 @@ def commit(run_dir: Path, trial_id: str, mcap: bytes, rrd: bytes | None) -> None
 _WORKER: dict = {}
 
 
-def _init_worker(text: bytes, path: str, run_dir: str, rerun: str) -> None:
+def _init_worker(text: bytes, path: str, run_dir: str, rerun: str, driver_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver handles Ctrl-C
+    _exit_with(driver_pid)
     _WORKER.update(protocol=loads(text, path), run_dir=Path(run_dir), rerun=rerun)
+
+
+def _exit_with(driver_pid: int) -> None:
+    """End this worker as soon as the driver process is gone (kill -9, the OOM killer).
+
+    A forkserver worker's parent is the fork server, not the driver, so PR_SET_PDEATHSIG does not apply; and
+    each worker holds the fork server's "alive" pipe, so without this the server, the workers and the resource
+    tracker all wait, idle, for as long as the machine runs. A trial cut short leaves only a temp file, which
+    resume sets aside. Linux: a pidfd becomes readable when the process exits; elsewhere, a poll every 0.5 s.
+    """
+    import select
+    import threading
+
+    try:
+        fd = os.pidfd_open(driver_pid)
+    except (AttributeError, OSError):
+        fd = None
+    if fd is None:
+        def watch() -> None:
+            while True:
+                try:
+                    os.kill(driver_pid, 0)
+                except ProcessLookupError:
+                    os._exit(70)
+                except OSError:
+                    pass
+                threading.Event().wait(0.5)
+    else:
+        def watch() -> None:
+            select.select([fd], [], [])
+            os._exit(70)  # EX_SOFTWARE: no one is left to read this worker's results
+    threading.Thread(target=watch, name="driver-watch", daemon=True).start()
 
 
 def _work(spec: TrialSpec) -> dict:
@@ -123,7 +156,7 @@ def _in_process(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun:
 
 def _new_pool(ctx, workers: int, protocol: Protocol, run_dir: Path, rerun: str) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                               initargs=(protocol.text, str(protocol.path), str(run_dir), rerun))
+                               initargs=(protocol.text, str(protocol.path), str(run_dir), rerun, os.getpid()))
 
 
 def _unwritten(spec: TrialSpec, e: Exception) -> dict:
@@ -258,7 +291,7 @@ def record_crash(protocol: Protocol, spec: TrialSpec, run_dir: Path, reason: str
             "note": f"{spec.trial_id}: {reason}; recorded as an error"}
 
 def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: int | None = None,
-        rerun: str = "all", executor: str = "local", address: str | None = None,
+        rerun: str = "none", executor: str = "local", address: str | None = None,
         on_progress: Callable[[dict, RunResult], None] | None = None,
         on_start: Callable[[RunResult, int], None] | None = None) -> RunResult:
     """Run every pending trial of `protocol` into `run_dir` (resuming what is there).
@@ -267,7 +300,8 @@ def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: 
         workers: local: processes; None = one per core; 1 = in this process. ray: the CPUs of the local Ray
             instance it starts (None = all); not allowed with `address`.
         reps: override every condition's repetitions.
-        rerun: which trials get a Rerun recording: all | failures | none.
+        rerun: which trials get a Rerun recording as they run: all | failures | none (default: a recording
+            costs ~20 % of a paper B trial and people open a handful; `replay --rerun` builds one from the MCAP).
         executor: "local" (this machine's processes) or "ray" (Ray tasks; needs the ray extra).
         address: ray only: the cluster to join (`ray.init(address=...)`: "auto", "ray://HOST:10001");
             None starts a local Ray instance for the run.
