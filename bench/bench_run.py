@@ -4,8 +4,9 @@ not a test; the figures are ratios of runs made here, one after another, so a ma
 Paper B: N trials sampled evenly from protocols/tactile/table1.toml (the mix of controllers is the table's).
 * in-process: logging off, + MCAP (the default output), + MCAP + Rerun (the default before it became on
   demand): the logging overhead;
-* the process pool, default outputs, -j 1 and -j 2 (pool start-up included): the parallel efficiency, and
-  each worker's RSS at its first and its last sample (memory growth);
+* the process pool, default outputs, -j 1 and -j 2 (pool start-up included; each twice, interleaved, the
+  faster kept): the parallel efficiency; each worker's RSS once warm and at the end (memory growth), with
+  the default outputs and with --rerun all;
 * the full table's end-to-end time extrapolated from the -j 2 rate (+ `scooplab report` at 15,600 trials,
   bench/bench_report.py: ~3 s warm, ~8 s cold on the machine the targets were set on).
 Paper A: M trials sampled from protocols/scooping/table1.toml through the pool at -j 2, extrapolated to its
@@ -30,7 +31,6 @@ from pathlib import Path
 
 from scooplab.cli import embedded_protocol
 from scooplab.log.mcap_io import write_trial
-from scooplab.log.rerun_io import write_rrd
 from scooplab.protocol import load
 from scooplab.runner import pool
 from scooplab.runner.trial import run_trial
@@ -59,9 +59,13 @@ def restricted(path: str, specs):
 
 
 class RssWatch:
-    """Samples the RSS of every process under this one every 0.5 s: {pid: [first MB, last MB]}."""
+    """Samples the RSS of the pool's workers every 0.5 s: {pid: [MB once warm, MB at the last sample]}.
 
-    def __init__(self):
+    "Warm" is the first sample after the run has finished 2 trials per worker (imports, the plant, the first
+    allocations are behind it), or the worker's first sample if it started later (a recycled worker)."""
+
+    def __init__(self, trials_dir: Path, workers: int):
+        self.trials_dir, self.workers = trials_dir, workers
         self.rss: dict[int, list[float]] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -77,7 +81,12 @@ class RssWatch:
     def _run(self) -> None:
         me = os.getpid()
         page = os.sysconf("SC_PAGE_SIZE")
+        warm = False
         while not self._stop.wait(0.5):
+            if not warm:
+                warm = len(list(self.trials_dir.glob("*.mcap"))) >= 2 * self.workers
+                if not warm:
+                    continue
             for name in os.listdir("/proc"):
                 if not name.isdigit():
                     continue
@@ -98,7 +107,7 @@ def pooled(path: str, specs, workers: int, out: Path, rerun: str = "none", watch
     proto = restricted(path, specs)
     t = time.perf_counter()
     if watch:
-        with RssWatch() as w:
+        with RssWatch(out / "trials", workers) as w:
             pool.run(proto, out, workers=workers, rerun=rerun)
         return time.perf_counter() - t, w
     pool.run(proto, out, workers=workers, rerun=rerun)
@@ -131,14 +140,19 @@ def main() -> None:
         t0 = time.perf_counter()
         mcap_bytes = sum(write_trial(tmp / f"{lg.trial_id}.mcap", lg) for lg in logs)
         t_mcap = time.perf_counter() - t0
+        from scooplab.log.rerun_io import write_rrd  # here: pool workers re-import this script, keep that light
+
         t0 = time.perf_counter()
         rrd_bytes = sum(write_rrd(tmp / f"{lg.trial_id}.rrd", lg, max_rate_hz=pool.RERUN_RATE_HZ) for lg in logs)
         t_rrd = time.perf_counter() - t0
         del logs
 
-        t_j1, _ = pooled("tactile/table1.toml", specs, 1, tmp / "j1")
+        # interleaved, twice each, the faster kept: this machine's speed drifts by ~10 % within minutes
+        t_j1, _ = pooled("tactile/table1.toml", specs, 1, tmp / "j1_0")
         t_j2, rss = pooled("tactile/table1.toml", specs, 2, tmp / "j2", watch=True)
-        t_j2_all, _ = pooled("tactile/table1.toml", specs, 2, tmp / "j2all", rerun="all")
+        t_j1 = min(t_j1, pooled("tactile/table1.toml", specs, 1, tmp / "j1_1")[0])
+        t_j2 = min(t_j2, pooled("tactile/table1.toml", specs, 2, tmp / "j2_1")[0])
+        t_j2_all, rss_all = pooled("tactile/table1.toml", specs, 2, tmp / "j2all", rerun="all", watch=True)
 
         from scooplab import report
 
@@ -174,9 +188,10 @@ def main() -> None:
     print(f"  pool -j2 --rerun all {n / t_j2_all:7.2f} trials/s; default / all = {t_j2 / t_j2_all:.2f} of the time")
     print(f"  MCAP {mcap_bytes / n / 1e3:.0f} kB/trial; Rerun {rrd_bytes / n / 1e3:.0f} kB/trial; "
           f"report {t_report:.2f} s over {n} trials")
-    for pid, (first, last) in sorted(rss.rss.items()):
-        print(f"  worker {pid} RSS      {first:6.1f} MB at its first sample -> {last:6.1f} MB at its last "
-              f"({100 * (last / first - 1):+.1f} %)")
+    for label, watch in (("default", rss), ("--rerun all", rss_all)):
+        for pid, (first, last) in sorted(watch.rss.items()):
+            print(f"  worker RSS, {label:11s} {first:6.1f} MB once warm -> {last:6.1f} MB at the end "
+                  f"({100 * (last / first - 1):+.1f} %, pid {pid})")
     print(f"machine: logging-off paper B {machine:.2f} x the {REFERENCE_MS_PER_TRIAL:.0f} ms/trial of the machine the "
           "goals in minutes were set on")
     full_b = total * t_j2 / n + REPORT_15600_S * machine

@@ -32,6 +32,10 @@ MAX_UNWRITTEN = 5        # this many in a row (a full disk, a vanished RUN_DIR) 
 MAX_WORKER_DEATHS = 3    # this many trials that kill their worker process (each recorded as an error) stop it
 REAL_TIME_SCENES = ("ddh_rig",)  # hardware (or its emulation): never in parallel, never on a cluster
 RERUN_RATE_HZ = 50.0  # viewing rate of the per-trial .rrd; the MCAP keeps the full control rate
+# imported by the fork server before it forks any worker ("__main__" as multiprocessing's default has it: a
+# script's own functions); a preload that fails to import is skipped by the fork server, never fatal
+FORKSERVER_PRELOAD = ["__main__", "scooplab.runner.preload"]
+RECYCLE_EVERY = 500  # trials per worker process when the workers write Rerun recordings
 
 
 @dataclass
@@ -155,7 +159,10 @@ def _in_process(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun:
 
 
 def _new_pool(ctx, workers: int, protocol: Protocol, run_dir: Path, rerun: str) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
+    # a worker writing Rerun recordings grows by ~7 kB per recording (the SDK's own state; measured 0.5 % over
+    # 150): it is replaced after RECYCLE_EVERY trials, ~0.2 s each time; without recordings a worker stays flat
+    recycle = RECYCLE_EVERY if rerun != "none" else None
+    return ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, max_tasks_per_child=recycle,
                                initargs=(protocol.text, str(protocol.path), str(run_dir), rerun, os.getpid()))
 
 
@@ -171,6 +178,8 @@ def _pooled(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str
     that kills its worker from those that died with it, then a fresh pool takes the rest."""
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     ctx = multiprocessing.get_context(method)
+    if method == "forkserver":  # workers fork with the trial's modules imported (once, in the fork server)
+        ctx.set_forkserver_preload(FORKSERVER_PRELOAD)
     queue = iter(todo)
     deaths: list[str] = []
     while True:
