@@ -61,17 +61,21 @@ class EncoderPLL:
 
     def update(self, pos_turns: float) -> tuple[float, float]:
         """Advance by ``dt`` to the true position ``pos_turns``; return ``(pos_estimate, vel_estimate)``."""
-        h, kp, ki, n = self._h, self.pll_kp, self.pll_ki, self.substeps
+        # the same floating-point operations, in the same order, as the firmware's loop written plainly: h * kp
+        # * delta is (h * kp) * delta, so the products are taken once (hot: 4 axes x 2 ticks per physics step)
+        h, n, cpr, floor = self._h, self.substeps, self.cpr, math.floor
+        hkp, hki = h * self.pll_kp, h * self.pll_ki
         start, end = self._last_true, float(pos_turns)
+        span = end - start
         pos, vel = self._pos_counts, self._vel_counts
-        snap = 0.5 * h * ki
+        snap = 0.5 * h * self.pll_ki
         for i in range(1, n + 1):
-            count = math.floor((start + (end - start) * i / n) * self.cpr)
+            count = floor((start + span * i / n) * cpr)
             pos += h * vel
-            delta = count - math.floor(pos)
-            pos += h * kp * delta
-            vel += h * ki * delta
+            delta = count - floor(pos)
+            pos += hkp * delta
+            vel += hki * delta
             if abs(vel) < snap:
                 vel = 0.0
         self._pos_counts, self._vel_counts, self._last_true = pos, vel, end
-        return self.pos_estimate, self.vel_estimate
+        return pos / cpr, vel / cpr

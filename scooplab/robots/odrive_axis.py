@@ -120,6 +120,7 @@ CONTROL_MODES = {0: "VOLTAGE", 1: "TORQUE", 2: "VELOCITY", 3: "POSITION"}
 INPUT_MODES = {0: "INACTIVE", 1: "PASSTHROUGH", 3: "POS_FILTER"}  # 2, 4..7: not modelled
 MOTOR_TYPES = {0: "HIGH_CURRENT", 2: "GIMBAL"}
 _CONTROL_RANK = {"TORQUE": 1, "VELOCITY": 2, "POSITION": 3}      # firmware compares control_mode numerically
+_RANK_POSITION, _RANK_VELOCITY = _CONTROL_RANK["POSITION"], _CONTROL_RANK["VELOCITY"]
 
 # Controller error flags (odrive-interface.yaml, ODrive.Controller.error).
 CONTROLLER_ERROR_NONE = 0x00
@@ -398,7 +399,7 @@ class AxisController:
         rank = _CONTROL_RANK[cfg.control_mode]
         # Position control.
         vel_des = self._vel_setpoint
-        if rank >= _CONTROL_RANK["POSITION"]:
+        if rank >= _RANK_POSITION:
             vel_des += cfg.pos_gain * (self._pos_setpoint - pos_estimate)
         # Velocity limiting.
         if cfg.enable_vel_limit:
@@ -413,11 +414,11 @@ class AxisController:
         # Velocity control: P term plus the integrator's previous value, before limiting.
         torque = self._torque_setpoint
         v_err = 0.0
-        if rank >= _CONTROL_RANK["VELOCITY"]:
+        if rank >= _RANK_VELOCITY:
             v_err = vel_des - vel_estimate
             torque += cfg.vel_gain * v_err + self._vel_integrator_torque
         # Velocity limiting in current (torque) mode: limitVel.
-        if rank < _CONTROL_RANK["VELOCITY"] and cfg.enable_current_mode_vel_limit:
+        if rank < _RANK_VELOCITY and cfg.enable_current_mode_vel_limit:
             t_max = (cfg.vel_limit - vel_estimate) * cfg.vel_gain
             t_min = (-cfg.vel_limit - vel_estimate) * cfg.vel_gain
             torque = min(max(torque, t_min), t_max)
@@ -428,7 +429,7 @@ class AxisController:
             torque = math.copysign(t_lim, torque)
         self.limited = limited
         # Velocity integrator (behaviour dependent on limiting).
-        if rank < _CONTROL_RANK["VELOCITY"]:
+        if rank < _RANK_VELOCITY:
             self._vel_integrator_torque = 0.0
         elif limited:
             self._vel_integrator_torque *= INTEGRATOR_DECAY_PER_TICK ** self.substeps

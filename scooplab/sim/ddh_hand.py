@@ -159,6 +159,10 @@ class DDHHand:
             if self.encoders is not None:
                 self.encoders[a].reset(pos[a])
         self.torque = dict.fromkeys(AXIS_ORDER, 0.0)
+        # per axis, what `step` needs at the physics rate, looked up once: (name, dir, link offset, turns
+        # offset, controller, encoder or None), in AXIS_ORDER
+        self._axis_steps = [(a, *self._cal[a], self.axes[a], self.encoders[a] if self.encoders else None)
+                            for a in AXIS_ORDER]
 
     # -- construction --------------------------------------------------------------------------------
     def _build(self, P, thetas_deg):
@@ -268,7 +272,8 @@ class DDHHand:
             f.constraint = p.createConstraint(b, f.distal, b, f.digit, p.JOINT_POINT2POINT, [0, 0, 0], piv_p, piv_c)
             p.changeConstraint(f.constraint, maxForce=1000.0)
         self._motor_list = [self.motor_joints[a] for a in AXIS_ORDER]
-        self._read_list = list(self.carriage) + self._motor_list
+        self._carriage_list = list(self.carriage)
+        self._read_list = self._carriage_list + self._motor_list
 
     def set_thetas(self, thetas_deg: dict[str, float]) -> None:
         """Place the linkage (all joints, loop closed) at link angles theta (deg) per axis."""
@@ -369,7 +374,7 @@ class DDHHand:
         states = p.getJointStates(self.body, self._read_list)
         # velocity servo on the profile with a position correction (bandwidth 50 rad/s) against drift
         target = [vp[i] + 50.0 * (xp[i] - states[i][0]) for i in range(3)]
-        p.setJointMotorControlArray(self.body, list(self.carriage), p.VELOCITY_CONTROL, targetVelocities=target,
+        p.setJointMotorControlArray(self.body, self._carriage_list, p.VELOCITY_CONTROL, targetVelocities=target,
                                     forces=self.carriage_force)
         if shaft_torques is not None:
             for a, tau in zip(AXIS_ORDER, shaft_torques, strict=True):
@@ -378,17 +383,16 @@ class DDHHand:
             p.setJointMotorControlArray(self.body, self._motor_list, p.TORQUE_CONTROL, forces=torques)
             return
         torques = []
-        for a, st in zip(AXIS_ORDER, states[3:], strict=True):
-            d, lo, off = self._cal[a]
-            turns = d * (math.degrees(st[0]) - lo) / 360.0 + off
-            vel = d * st[1] / (2.0 * math.pi)
-            ax = self.axes[a]
-            if self.encoders is None:
+        torque, degrees, two_pi = self.torque, math.degrees, 2.0 * math.pi
+        for (a, d, lo, off, ax, enc), st in zip(self._axis_steps, states[3:], strict=True):
+            turns = d * (degrees(st[0]) - lo) / 360.0 + off
+            vel = d * st[1] / two_pi
+            if enc is None:
                 ax.update(turns, vel)
             else:
-                ax.update(*self.encoders[a].update(turns))
+                ax.update(*enc.update(turns))
             tau = ax.shaft_torque(vel)
-            self.torque[a] = tau
+            torque[a] = tau
             torques.append(d * tau)
         p.setJointMotorControlArray(self.body, self._motor_list, p.TORQUE_CONTROL, forces=torques)
 
