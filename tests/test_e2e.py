@@ -164,7 +164,7 @@ def test_cli_run_report_replay(tmp_path):
     assert not list((tmp_path / "run" / "trials").glob("*.rrd")) and "--rerun TRIAL.rrd" in r.output
     assert (tmp_path / "run" / "report" / "table1.csv").exists()
     r = runner.invoke(main, ["report", str(tmp_path / "run"), "--format", "csv"])
-    assert r.exit_code == 0 and r.output.startswith("offset_mm,speed_m_s,delay_ms,control_n")
+    assert r.exit_code == 0 and r.output.startswith("offset_mm,speed_m_s,delay_ms,lead_s,control_n")
     trial = sorted((tmp_path / "run" / "trials").glob("*.mcap"))[0]
     r = runner.invoke(main, ["replay", str(trial), "--resim", "--rerun", str(tmp_path / "t.rrd")])
     assert r.exit_code == 0, r.output

@@ -110,11 +110,11 @@ def test_small_differences_are_not_significant_and_missing_sides_are_na(tmp_path
     t = _table(compare([a, b], "csv"))
     r = _row(t, 0, "predictive", 0)
     assert 0.05 < r.p_after_vs_before < 1  # 18/20 vs 16/20
-    late = _row(t, 46, "predictive", 133)
+    late = _row(t, 46, "predictive", -133)
     assert late.before_n == 10 and pd.isna(late.after_n) and pd.isna(late.p_after_vs_before)
     text = compare([a, b], "table")
     assert "after vs before: 0 of 2 conditions differ at p < 0.05" in text
-    (line,) = [x for x in text.splitlines() if "delay +133 ms" in x]
+    (line,) = [x for x in text.splitlines() if "predictive 0.04 s (delay -133 ms)" in x]
     assert line.split()[:2] == ["46", "0.8955"] and "3/10 30.0%" in line and " - " in line and "NA" in line
 
 
@@ -200,7 +200,7 @@ def test_cli_single_run_unchanged_and_two_runs_side_by_side(tmp_path, template):
     a = write_run(tmp_path / "a", template, BASE)
     b = write_run(tmp_path / "b", template, {**BASE, ("reactive", 0.0, None): (20, 0)})
     r = CliRunner().invoke(main, ["report", str(a), "--format", "csv", "-o", str(tmp_path / "rep")])
-    assert r.exit_code == 0 and r.output.startswith("offset_mm,speed_m_s,delay_ms,control_n")
+    assert r.exit_code == 0 and r.output.startswith("offset_mm,speed_m_s,delay_ms,lead_s,control_n")
     assert (tmp_path / "rep" / "table1.csv").exists()
     r = CliRunner().invoke(main, ["report", str(a), str(b), "--format", "md"])
     assert r.exit_code == 0, r.output

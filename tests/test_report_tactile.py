@@ -54,7 +54,7 @@ class Trials:
 def small_run(with_sweep_lead: bool = True) -> pd.DataFrame:
     t = Trials()
     t.add("predictive", SLOW, 11.5, 0.17, success=8, failure=2, error=1, aborted=1)
-    t.add("predictive", SLOW, 11.5, 0.302, success=5, failure=5)  # within 5 ms of 0.30 -> -133 ms
+    t.add("predictive", SLOW, 11.5, 0.302, success=5, failure=5)  # within 5 ms of 0.30 -> +133 ms (early)
     t.add("reactive", SLOW, 11.5, success=9, failure=1, error=1)
     if with_sweep_lead:
         t.add("predictive", SLOW, 11.5, 0.20, success=10)  # a sweep lead: not in Table I
@@ -78,7 +78,7 @@ def test_table1_counts_errors_and_rows():
         (11, SLOW, -133),
         (11, SLOW, 0),
         (11, SLOW, 133),
-        (46, MID, 133),
+        (46, MID, -133),
         (0, FAST, -133),
         (0, FAST, 0),
         (0, FAST, 133),
@@ -89,12 +89,12 @@ def test_table1_counts_errors_and_rows():
     chi2, p = chi2_2x2(8, 10, 9, 10)
     assert (r.chi2, r.p_value) == (pytest.approx(chi2), pytest.approx(p))
     assert r.control_ci_low_pct < 80 < r.control_ci_high_pct
-    early = _row(table, 11, SLOW, -133)
-    assert (early.control_n, early.control_success_pct) == (10, pytest.approx(50.0))
+    early = _row(table, 11, SLOW, 133)
+    assert (early.control_n, early.control_success_pct, early.lead_s) == (10, pytest.approx(50.0), 0.30)
     assert early.reactive_n == 10  # the same reactive group under each delay
-    late = _row(table, 11, SLOW, 133)
+    late = _row(table, 11, SLOW, -133)
     assert pd.isna(late.control_n) and pd.isna(late.control_success_pct) and pd.isna(late.chi2)
-    one_side = _row(table, 46, MID, 133)
+    one_side = _row(table, 46, MID, -133)
     assert (one_side.control_n, one_side.control_success_pct) == (6, 0.0)
     assert (
         pd.isna(one_side.reactive_n) and pd.isna(one_side.p_value) and pd.isna(one_side.reactive_ci_low_pct)
@@ -114,7 +114,7 @@ def test_table1_paper_columns_match_reference():
         ]
         assert len(p) == 1
         p = p.iloc[0]
-        for col in TACTILE_TABLE1_COLUMNS[3:8]:
+        for col in TACTILE_TABLE1_COLUMNS[4:9]:
             assert getattr(r, f"paper_{col}") == pytest.approx(p[col])
         assert r.paper_p_text == p.p_text
         assert (pd.isna(r.paper_p_value) and pd.isna(p.p_value)) or r.paper_p_value == p.p_value
@@ -126,7 +126,7 @@ def test_table1_csv_columns_are_the_reference_ones_plus_paper():
     ref_cols = list(TACTILE_TABLE1_COLUMNS)
     assert header[: len(ref_cols)] == ref_cols
     paper_cols = [c for c in header if c.startswith("paper_")]
-    assert paper_cols[: len(ref_cols) - 3] == [f"paper_{c}" for c in ref_cols[3:]]
+    assert paper_cols[: len(ref_cols) - 4] == [f"paper_{c}" for c in ref_cols[4:]]
     extra = set(header) - set(ref_cols) - set(paper_cols)
     assert extra == {
         "control_ci_low_pct",
@@ -237,7 +237,8 @@ def test_findings_with_sweep(tmp_path):
     f = _by_claim(found, "own optimum")
     assert f.reproduced is True and "0.140 s" in f.statistic
     assert _by_claim(found, "large offsets").reproduced is True
-    assert _by_claim(found, "Late grasps").reproduced is True
+    assert _by_claim(found, "Early grasps (0.30 s").reproduced is True  # 0.30 s: 0/20 where 0.17 s is 20/20
+    assert _by_claim(found, "Late grasps").reproduced is None  # the sweep has no trial at the highest speed
     # fig5 is drawn in test_report_writes_files_and_figures; only the sweep figure here (drawing is slow)
     path = fig3_success_vs_initiation(trials, tmp_path / "fig3_success_vs_initiation.png")
     assert path is not None and path.read_bytes()[:4] == b"\x89PNG"
@@ -255,3 +256,33 @@ def test_fig5c_dip_must_be_a_high_speed_effect(slow_low_success, expected):
     df = t.frame()
     (dip,) = [f for f in findings(df, table1(df)) if "Fig. 5c" in f.claim]
     assert dip.reproduced is expected
+
+
+@pytest.mark.parametrize("fast_success, expected", [(0, True), (18, False)])
+def test_late_grasps_hold_at_the_lower_speeds_and_fail_at_the_highest(fast_success, expected):
+    t = Trials()
+    for speed in (SLOW, MID):
+        t.add("predictive", speed, 0.0, 0.04, success=18, failure=2)
+        t.add("predictive", speed, 11.5, 0.04, success=17, failure=3)
+    t.add("predictive", FAST, 0.0, 0.04, success=fast_success, failure=20 - fast_success)
+    t.add("predictive", FAST, 11.5, 0.04, success=fast_success, failure=20 - fast_success)
+    df = t.frame()
+    late = _by_claim(findings(df, table1(df)), "Late grasps")
+    assert late.reproduced is expected and "-133 ms" in late.claim
+
+
+def test_a_table1_row_lands_on_the_lead_it_names():
+    """The corrected reading both ways: each paper row's lead_s maps to its delay, and a run's trial at that lead
+    lands in that row (+133 ms = 0.30 s, early; -133 ms = 0.04 s, late)."""
+    from scooplab.report.tactile_data import DELAY_READING, TABLE_LEADS_S
+
+    assert TABLE_LEADS_S == {0.30: 133, 0.17: 0, 0.04: -133} and "early" in DELAY_READING
+    ref = tactile_table1()
+    assert sorted(set(zip(ref.lead_s, ref.delay_ms, strict=True))) == [(0.04, -133), (0.17, 0), (0.30, 133)]
+    early_rows = ref[ref.lead_s == 0.30]
+    assert early_rows.control_success_pct.max() < 11  # the paper's early grasps: 3-10 % everywhere
+    t = Trials()
+    for lead in (0.04, 0.17, 0.30):
+        t.add("predictive", SLOW, 0.0, lead, success=1)
+    table = table1(t.frame())
+    assert {(r.lead_s, r.delay_ms) for r in table.itertuples()} == {(0.04, -133), (0.17, 0), (0.30, 133)}

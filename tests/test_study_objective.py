@@ -114,7 +114,7 @@ repetitions = [2, 4]
 
 [reference]
 source = "paper"
-fit = [{ offset_mm = 0, speed_m_s = 0.8955, delay_ms = [0, 133] },
+fit = [{ offset_mm = 0, speed_m_s = 0.8955, delay_ms = [0, -133] },
        { offset_mm = 0, speed_m_s = 0.8955, group = "reactive" }]
 """)
 
@@ -146,7 +146,7 @@ def _run_study(tmp_path, held_out):
 
 def _fit_only(n: int) -> float:
     paper = {row_key("B", r): (r["successes"], r["n"]) for r in reference_rows("B", "paper")}
-    keys = [(0, 0.8955, "predictive", 0), (0, 0.8955, "predictive", 133), (0, 0.8955, "reactive", None)]
+    keys = [(0, 0.8955, "predictive", 0), (0, 0.8955, "predictive", -133), (0, 0.8955, "reactive", None)]
     return sum(g_statistic(n // 2, n, *paper[k]) for k in keys)
 
 

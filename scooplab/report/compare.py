@@ -291,13 +291,20 @@ def _diff_cell(d: float) -> str:
     return "-" if pd.isna(d) else f"{d:+.1f}"
 
 
+def _predictive_label(delay_ms: int) -> str:
+    """"predictive 0.30 s (delay +133 ms)": the lead a Table I delay stands for, and the delay as printed."""
+    from .tactile_data import TABLE_LEADS_S
+
+    lead = next(t for t, d in TABLE_LEADS_S.items() if d == delay_ms)
+    return f"predictive {lead:.2f} s (delay {delay_ms:+d} ms)" if delay_ms else f"predictive {lead:.2f} s (delay 0 ms)"
+
+
 def _condition_cells(table: pd.DataFrame) -> dict[str, list[str]]:
     if table.attrs["paper"] == "B":
         return {
             "offset mm": [f"{_plain(v)}" for v in table["offset_mm"]],
             "speed m/s": [f"{v:.4f}" for v in table["speed_m_s"]],
-            "condition": ["reactive" if g == "reactive" else f"predictive, delay {int(d):+d} ms" if d else
-                          "predictive, delay 0 ms"
+            "condition": ["reactive" if g == "reactive" else _predictive_label(int(d))
                           for g, d in zip(table["group"], table["delay_ms"], strict=True)],
         }
     from .scooping_data import row_labels

@@ -28,6 +28,7 @@ TACTILE_TABLE1_COLUMNS = (
     "offset_mm",
     "speed_m_s",
     "delay_ms",
+    "lead_s",
     "control_n",
     "control_success_pct",
     "reactive_n",
@@ -91,7 +92,8 @@ def _tactile_table1_parsed() -> pd.DataFrame:
 
     Returns:
         One row per (offset, speed, delay), in the paper's order, with the CSV's columns
-        ``offset_mm`` (int, printed rounded down), ``speed_m_s``, ``delay_ms`` (int: -133, 0, 133),
+        ``offset_mm`` (int, printed rounded down), ``speed_m_s``, ``delay_ms`` (int: -133, 0, 133), ``lead_s``
+        (the grasp's lead before contact it stands for: 0.04, 0.17, 0.30 s),
         ``control_n``, ``control_success_pct``, ``reactive_n``, ``reactive_success_pct`` (numbers),
         ``chi2`` (float, NaN where printed ``NA``), ``p_value`` (float where printed as a number; NaN
         for ``<0.001`` and ``NA``), plus ``p_upper`` (the printed number: the bound for ``<0.001``),
@@ -111,6 +113,7 @@ def _tactile_table1_parsed() -> pd.DataFrame:
             "offset_mm": raw["offset_mm"].astype("int64"),
             "speed_m_s": raw["speed_m_s"].astype(float),
             "delay_ms": raw["delay_ms"].astype("int64"),
+            "lead_s": raw["lead_s"].astype(float),
             "control_n": raw["control_n"].astype("int64"),
             "control_success_pct": raw["control_success_pct"].astype(float),
             "reactive_n": raw["reactive_n"].astype("int64"),
@@ -118,6 +121,12 @@ def _tactile_table1_parsed() -> pd.DataFrame:
             "chi2": pd.to_numeric(raw["chi2"].replace({"NA": None}), errors="raise").astype(float),
         }
     )
+    from .tactile_data import TABLE_LEADS_S
+
+    pairs = zip(out["lead_s"], out["delay_ms"], strict=True)
+    wrong = [(lead, dl) for lead, dl in pairs if TABLE_LEADS_S.get(lead) != dl]
+    if wrong:  # the file and the report's reading of "Delay" must agree
+        raise ValueError(f"tactile_table1.csv: lead_s and delay_ms disagree with the reading in use: {wrong[:3]}")
     parsed = [parse_p_value(t) for t in raw["p_value"]]
     out["p_value"] = [p for p, _, _ in parsed]
     out["p_upper"] = [u for _, u, _ in parsed]

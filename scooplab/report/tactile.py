@@ -3,8 +3,8 @@ with the paper, the discussion's claims checked on the run, and Fig. 3 / Fig. 5 
 
 Table I semantics. Rows are the paper's: offsets 0, 11, 23, 34, 46, 57, 69 mm (printed rounded down; a
 run offset maps to ``floor(offset)`` when that is one of them, negative offsets are left out), x speed
-x delay. ``delay_ms`` is the grasp time minus the optimum (0.17 s before contact): a predictive lead
-time within 5 ms of 0.30 / 0.17 / 0.04 s gives -133 / 0 / +133; other lead times (a sweep) do not
+x delay. ``delay_ms`` is the grasp time minus the optimum, grasp times being leads before contact: a
+predictive lead within 5 ms of 0.30 / 0.17 / 0.04 s gives +133 (early) / 0 / -133 (late); other leads (a sweep) do not
 enter Table I. Control = predictive trials at that delay; reactive = reactive trials at that offset
 and speed, the same group compared with each of the three delays (as in the paper). ``n`` counts
 success + failure; error / aborted trials are counted in ``*_errors``. Rows without any trial in the
@@ -22,7 +22,7 @@ import pandas as pd
 from . import render
 from .reference import TACTILE_TABLE1_COLUMNS, tactile_table1
 from .stats import chi2_2x2
-from .tactile_data import PAPER_SPEEDS_M_S, TABLE_LEADS_S, Counts, counts, prepare
+from .tactile_data import DELAY_READING, PAPER_SPEEDS_M_S, TABLE_LEADS_S, Counts, counts, prepare
 from .tactile_display import LATEX_HEADERS, display_table
 from .tactile_figures import figures
 from .tactile_findings import Finding, findings
@@ -30,7 +30,7 @@ from .tactile_findings import Finding, findings
 __all__ = ["Finding", "TABLE1_COLUMNS", "display_table", "figures", "findings", "table1", "tactile_report"]
 
 _SIM_COLUMNS = TACTILE_TABLE1_COLUMNS  # the simulated values carry the paper CSV's names
-_PAPER_COLUMNS = tuple(f"paper_{c}" for c in _SIM_COLUMNS[3:]) + ("paper_p_text",)
+_PAPER_COLUMNS = tuple(f"paper_{c}" for c in _SIM_COLUMNS[4:]) + ("paper_p_text",)
 #: Columns of :func:`table1`, in order.
 TABLE1_COLUMNS = (
     _SIM_COLUMNS
@@ -101,12 +101,13 @@ def table1(trials: pd.DataFrame) -> pd.DataFrame:
             "offset_mm": off,
             "speed_m_s": spd,
             "delay_ms": dl,
+            "lead_s": next(t for t, d in TABLE_LEADS_S.items() if d == dl),
             "chi2": chi2,
             "p_value": p,
         }
         row |= _side(c, "control") | _side(r, "reactive")
         ref = paper.get((int(off), round(spd, 4), int(dl))) if float(off).is_integer() else None
-        for col in _SIM_COLUMNS[3:]:
+        for col in _SIM_COLUMNS[4:]:
             row[f"paper_{col}"] = math.nan if ref is None else ref[col]
         row["paper_p_text"] = None if ref is None else str(ref["p_text"])
         rows.append(row)
@@ -189,7 +190,7 @@ def tactile_report(
     title = _title(trials, run_name, run_counts)
     disp = display_table(table)
     align = "r" * disp.shape[1]
-    notes = "\n".join(x for x in [_error_line(table, run_counts[3]), _paper_speed_note(table)] if x)
+    notes = "\n".join(x for x in [DELAY_READING, _error_line(table, run_counts[3]), _paper_speed_note(table)] if x)
     if not len(table):
         notes = (
             "No trial falls in a Table I row (offsets >= 0 at lead 0.30/0.17/0.04 s or reactive).\n" + notes

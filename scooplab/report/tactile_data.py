@@ -37,8 +37,16 @@ PAPER_SPEEDS_M_S = (0.8044, 0.8955, 0.9866)
 PAPER_OFFSETS_MM = (0, 11, 23, 34, 46, 57, 69)
 PAPER_OFFSET_RUN_MM = {0: 0.0, 11: 11.5, 23: 23.0, 34: 34.5, 46: 46.0, 57: 57.5, 69: 69.0}
 #: The optimum grasp initiation time before contact (s), and Table I's three leads -> delay (ms).
+#: Table I's "Delay" is "the grasp time minus the optimum time" and the paper states grasp times as leads
+#: before contact, so delay = lead - 0.17 s: +133 ms is the EARLY grasp (0.30 s ahead), -133 ms the LATE one
+#: (0.04 s ahead). Its +133 rows are 3-10 % at every speed (early grasps close before the ball arrives), its
+#: -133 rows 86-93 % at the two lower speeds and 0 % at the highest (the ball rebounds before a late grasp
+#: closes); ../reference/README.md gives the evidence. (Versions before 2026-12-16 read it the other way.)
 OPTIMUM_LEAD_S = 0.17
-TABLE_LEADS_S = {0.30: -133, 0.17: 0, 0.04: 133}
+TABLE_LEADS_S = {0.30: 133, 0.17: 0, 0.04: -133}
+#: One sentence for the report: which reading of "Delay" it uses, and why.
+DELAY_READING = ("Delay = grasp time - optimum, with grasp times as leads before contact (the caption and "
+                 "Sec. IV): +133 ms is the early grasp, 0.30 s before contact, -133 ms the late one, 0.04 s.")
 #: A run lead time matches a Table I lead when within this tolerance (s).
 LEAD_TOL_S = 0.005
 

@@ -29,9 +29,9 @@ __all__ = ["DPI", "fig3_success_vs_initiation", "fig5_success_vs_offset", "figur
 DPI = 150
 #: (label, Table I delay or None for reactive, colour)
 _CONTROLLERS = (
-    ("predictive 0.30 s (early, -133 ms)", -133, "tab:blue"),
+    ("predictive 0.30 s (early, delay +133 ms)", 133, "tab:blue"),
     ("predictive 0.17 s (optimum)", 0, "tab:green"),
-    ("predictive 0.04 s (late, +133 ms)", 133, "tab:orange"),
+    ("predictive 0.04 s (late, delay -133 ms)", -133, "tab:orange"),
     ("reactive (tactile)", None, "tab:red"),
 )
 _SPEED_NAMES = {0.8044: "slow", 0.8955: "medium", 0.9866: "high"}

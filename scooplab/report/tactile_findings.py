@@ -165,21 +165,47 @@ def _f_predictive_offset(d: pd.DataFrame, ref: pd.DataFrame) -> Finding:
     return Finding(claim, _cmp_text("|offset| <= 23 mm", small, ">= 46 mm", large), ok, detail)
 
 
+def _speed_pool(d: pd.DataFrame, lead: float, speeds) -> Counts:
+    """Predictive trials at ``lead`` (Table I tolerance) and |offset| <= 23 mm at any of ``speeds``."""
+    s = d[(_abs_off(d) <= SMALL_MM + _EPS) & d["speed"].round(4).isin([round(v, 4) for v in speeds])]
+    return counts(s[lead_mask(s, lead)])
+
+
+def _f_early(d: pd.DataFrame, ref: pd.DataFrame) -> Finding:
+    claim = "Early grasps (0.30 s before contact, delay +133 ms) fail at every speed, even at small offsets (<= 23 mm)"
+    parts, oks, paper = [], [], []
+    for speed in PAPER_SPEEDS_M_S:
+        early, opt = _speed_pool(d, 0.30, [speed]), _speed_pool(d, OPTIMUM_LEAD_S, [speed])
+        if not (early.n and opt.n):
+            continue
+        parts.append(f"{speed:.4f} m/s: " + _cmp_text("0.30 s", early, "0.17 s", opt))
+        oks.append(early.pct < FAILS_PCT and early.rate < opt.rate and _significant(early, opt))
+        paper.append(f"{speed:.4f} m/s {_paper_pool(ref, 'control', 133, {0, 11, 23}, [speed]).describe()}")
+    if not parts:
+        return _not_measured(claim, "needs predictive 0.30 s and 0.17 s trials at |offset| <= 23 mm")
+    detail = (f"criterion, at each speed measured: 0.30 s rate < {FAILS_PCT:.0f} %, lower than at 0.17 s, "
+              f"p < 0.05; paper, 0.30 s (+133 ms) at 0-23 mm: {'; '.join(paper)}")
+    return Finding(claim, "; ".join(parts), all(oks), detail)
+
+
 def _f_late(d: pd.DataFrame, ref: pd.DataFrame) -> Finding:
-    claim = "Late grasps (0.04 s before contact) fail at small offsets (<= 23 mm) compared with 0.17 s"
-    s = d[_abs_off(d) <= SMALL_MM + _EPS]
-    late, opt = counts(s[lead_mask(s, 0.04)]), counts(s[lead_mask(s, OPTIMUM_LEAD_S)])
-    if not (late.n and opt.n):
-        return _not_measured(claim, "needs predictive 0.04 s and 0.17 s trials at |offset| <= 23 mm")
-    ok = late.pct < FAILS_PCT and late.rate < opt.rate and _significant(late, opt)
-    paper = _cmp_text(
-        "0.04 s",
-        _paper_pool(ref, "control", 133, {0, 11, 23}),
-        "0.17 s",
-        _paper_pool(ref, "control", 0, {0, 11, 23}),
-    )
-    detail = f"criterion: late rate < {FAILS_PCT:.0f} %, lower than at 0.17 s, p < 0.05; paper: {paper}"
-    return Finding(claim, _cmp_text("0.04 s", late, "0.17 s", opt), ok, detail)
+    claim = ("Late grasps (0.04 s before contact, delay -133 ms) hold up near the centre (<= 23 mm) at the two "
+             "lower speeds and fail at the highest")
+    low_speeds, top = PAPER_SPEEDS_M_S[:2], PAPER_SPEEDS_M_S[2]
+    lows = [_speed_pool(d, 0.04, [s]) for s in low_speeds]
+    high = _speed_pool(d, 0.04, [top])
+    if not (high.n and all(c.n for c in lows)):
+        return _not_measured(claim, "needs predictive 0.04 s trials at |offset| <= 23 mm at all three speeds")
+    low = _speed_pool(d, 0.04, low_speeds)
+    ok = all(c.pct >= SUCCEEDS_PCT for c in lows) and high.pct < FAILS_PCT and _significant(low, high)
+    stat = (", ".join(f"{s:.4f} m/s {c.describe()}" for s, c in zip(low_speeds, lows, strict=True)) + "; "
+            + _cmp_text(f"{low_speeds[0]}/{low_speeds[1]} m/s", low, f"{top} m/s", high))
+    small = {0, 11, 23}
+    paper = _cmp_text(f"{low_speeds[0]}/{low_speeds[1]} m/s", _paper_pool(ref, "control", -133, small, low_speeds),
+                      f"{top} m/s", _paper_pool(ref, "control", -133, small, [top]))
+    detail = (f"criterion: 0.04 s rate >= {SUCCEEDS_PCT:.0f} % at each lower speed, < {FAILS_PCT:.0f} % at the "
+              f"highest, p < 0.05 between them; paper, 0.04 s (-133 ms) at 0-23 mm: {paper}")
+    return Finding(claim, stat, bool(ok), detail)
 
 
 def _f_match_small(d: pd.DataFrame, ref: pd.DataFrame) -> Finding:
@@ -318,7 +344,8 @@ def findings(trials: pd.DataFrame, table: pd.DataFrame) -> list[Finding]:
 
     Returns:
         The findings, in the order: Table I significance count; reactive beats predictive at large
-        offsets; predictive succeeds at small offsets and drops with offset; late grasps fail; reactive
+        offsets; predictive succeeds at small offsets and drops with offset; early grasps fail at every
+        speed; late grasps hold up at the lower speeds and fail at the highest; reactive
         matches predictive at small offsets; optimum near 0.17 s; early grasps deteriorate faster (sweep);
         per-speed optima (sweep); reactive dip at low offsets at the highest speed.
     """
@@ -330,6 +357,7 @@ def findings(trials: pd.DataFrame, table: pd.DataFrame) -> list[Finding]:
         _f_table_rows(table),
         _f_large_offsets(d, ref),
         _f_predictive_offset(d, ref),
+        _f_early(d, ref),
         _f_late(d, ref),
         _f_match_small(d, ref),
         _f_optimum(d, leads, sweep),
