@@ -1,18 +1,20 @@
 """Paper B's reactive strategy, its three heuristics on the tactile pads:
 
 1. the grasp is triggered when the ball first touches any pad;
-2. on that contact the gripper moves laterally to centre the ball (carriage up to 0.85 m/s);
+2. on that contact the gripper moves laterally toward the initial contact point (Sec. V), one position target
+   sent to the carriage (Sec. III-A's service call; the plant models its latency, acceleration and 0.85 m/s);
 3. the finger touched first closes `finger_delay_s` after the other one.
 
-The ball's lateral position is estimated from the touched pad alone (the only contact information a pad
-gives): its centre lies one ball radius along the pad's sensing normal, from the joint encoders' forward
-kinematics (`scooplab.robots.tactile_gripper.pad_frames`).
+The contact point is taken as the touched pad's sensing surface at its centre (a pad reports a force, not where
+along it it is touched), from the joint encoders' forward kinematics (`scooplab.robots.tactile_gripper.pad_frames`).
 
 Observation used: t (s), pad_force[0..5] (N), q[0..5] (rad), carriage_y (m, world), lift_z (m).
 Commands: see `GraspSequence`.
 """
 
 from __future__ import annotations
+
+import math
 
 from scooplab.controllers.base import Phase
 from scooplab.controllers.grasp_sequence import PARAMS as SEQUENCE_PARAMS
@@ -45,15 +47,19 @@ class Reactive(GraspSequence):
             pad = max(range(G.N_PADS), key=forces.__getitem__)
             if forces[pad] > P["contact_threshold_n"]:
                 finger = pad // G.N_PHALANGES
-                x, y, nx, ny = G.pad_frames([obs[f"q[{i}]"] for i in range(6)])[pad]
-                reach = 0.5 * P["ball_diameter_m"] + 0.5 * G.PAD_THICKNESS_M
-                ball_y = y + ny * reach  # gripper frame
-                self.carriage_target = obs["carriage_y"] + ball_y
+                pose = math.radians(P["splay_open_deg"]), P["pivot_y_m"]  # the scene's open pose
+                x, y, nx, ny = G.pad_frames([obs[f"q[{i}]"] for i in range(6)], *pose)[pad]
+                # paper Sec. V: the target reduces "the distance between the center of the gripper and the
+                # initial contact point": the touched pad's sensing surface (its centre: a pad reports a force,
+                # not where along it), one service call (the plant adds its latency and acceleration)
+                contact_y = y + ny * 0.5 * G.PAD_THICKNESS_M  # gripper frame
+                ball_y = contact_y + ny * 0.5 * P["ball_diameter_m"]  # logged only
+                self.carriage_target = obs["carriage_y"] + contact_y
                 self.close[1 - finger] = 1.0
                 self._delayed_finger, self._t_delayed = finger, t + P["finger_delay_s"]
                 self.t_arrival = t
                 self.events.append(("contact_detected", {"t": t, "pad": pad, "force_n": forces[pad],
-                                                         "ball_y_est_m": ball_y}))
+                                                         "ball_y_est_m": ball_y, "contact_y_m": contact_y}))
                 self.set_phase(Phase.CLOSING, t, pad=pad)
         if self._t_delayed is not None and t >= self._t_delayed:
             self.close[self._delayed_finger] = 1.0

@@ -43,11 +43,13 @@ def finger_sign(finger: str) -> float:
     return 1.0 if finger == "left" else -1.0
 
 
-def pad_frames(joint_angles) -> list[tuple[float, float, float, float]]:
+def pad_frames(joint_angles, splay_rad: float = SPLAY_OPEN_RAD, pivot_y_m: float = PIVOT_Y_M
+               ) -> list[tuple[float, float, float, float]]:
     """Pad centres and inward normals in the gripper frame for the six joint angles.
 
     Args:
         joint_angles: (left q1, q2, q3, right q1, q2, q3), rad, positive closing.
+        splay_rad, pivot_y_m: the open pose (the scene's ``splay_open_deg`` and ``pivot_y_m``).
 
     Returns:
         Six (x, y, nx, ny) tuples: the pad's centre (m) and the unit normal of its sensing face, pointing
@@ -59,8 +61,8 @@ def pad_frames(joint_angles) -> list[tuple[float, float, float, float]]:
     centres = []
     for f, finger in enumerate(FINGERS):
         s = finger_sign(finger)
-        x, y = PIVOT_X_M, s * PIVOT_Y_M
-        heading = s * SPLAY_OPEN_RAD  # open: pointing +x, splayed outward
+        x, y = PIVOT_X_M, s * pivot_y_m
+        heading = s * splay_rad  # open: pointing +x, splayed outward
         for k in range(N_PHALANGES):
             heading -= s * joint_angles[3 * f + k]  # closing turns the tip toward the centre line
             ux, uy = math.cos(heading), math.sin(heading)

@@ -47,8 +47,10 @@ PARAMS: dict[str, Param] = {
                        "the left finger (paper: 13 values over -69..69)", lo=-200.0, hi=200.0),
     "ball_diameter_m": Param(0.057, "billiard ball diameter, m (paper)", lo=0.01, hi=0.2),
     "ball_mass_kg": Param(0.17, "billiard ball mass, kg (standard pool ball 156-170 g)", lo=0.01, hi=2.0),
-    "ball_restitution": Param(0.9, "ball coefficient of restitution (phenolic resin); a pair's is the "
-                              "product of both bodies'", lo=0.0, hi=1.0),
+    "ball_restitution": Param(0.0, "ball coefficient of restitution. Sourced: the authors' simulator's default, "
+                              "Gazebo 9 / SDF 1.6 restitution_coefficient 0 (sdformat sdf/1.6/surface.sdf), the "
+                              "paper sets none; Gazebo takes a pair's minimum, PyBullet the product: they agree "
+                              "when either body's is 0, as here", lo=0.0, hi=1.0, evidence="sourced"),
     "ball_friction": Param(0.8, "ball lateral friction; pair value = product (ball-pad 0.8 x 1.0: "
                            "silicone on resin; ball-ground 0.8 x 0.25 = 0.2: cloth)", lo=0.0, hi=2.0),
     "ball_rolling_friction": Param(1e-4, "PyBullet rolling friction of the ball; gives about 0.1 m/s^2 "
@@ -58,7 +60,15 @@ PARAMS: dict[str, Param] = {
     "pad_friction": Param(1.0, "silicone pad lateral friction", lo=0.0, hi=2.0),
     "finger_friction": Param(0.5, "rigid phalanx and palm lateral friction (printed plastic)", lo=0.0,
                              hi=2.0),
-    "finger_restitution": Param(0.5, "rigid phalanx and palm restitution (printed plastic)", lo=0.0, hi=1.0),
+    "finger_restitution": Param(0.0, "rigid phalanx and palm restitution. Sourced: Gazebo 9's default 0, as "
+                                "ball_restitution (the ground's is 0 too)", lo=0.0, hi=1.0, evidence="sourced"),
+    "contact_max_vel_m_s": Param(0.01, "largest velocity at which a contact with the hand (pads, phalanges, "
+                                 "palm) pushes the ball out, m/s. Sourced: ODE's surface max_vel default 0.01 m/s "
+                                 "(gazebo-classic ODESurfaceParams.cc; applied in deps/opende contact.cpp), which "
+                                 "the paper does not change: near-plastic impacts. After each physics step the "
+                                 "ball's separating velocity relative to a touched link above this is removed "
+                                 "(PyBullet has no such cap); 100 (Gazebo's contact_max_correcting_vel) turns it "
+                                 "off", lo=0.0, hi=100.0, evidence="sourced"),
     "pad_stiffness_n_m": Param(2.0e4, "pad contact stiffness, N/m: a 1 m/s ball compresses a ~3 mm "
                                "silicone pad by about 3 mm", lo=1e2, hi=1e7),
     "pad_damping_n_s_m": Param(20.0, "pad contact damping, N s/m (silicone is lossy: damping ratio ~0.2)",
@@ -70,6 +80,15 @@ PARAMS: dict[str, Param] = {
                                "puts this plant's optimum at 0.10 s (plateau 0.06-0.14 s; 69 % at 0.17 s). "
                                "Plausible 1-10 rad/s: a tendon-driven phalanx closing its ~90 deg in 0.15-1.5 s",
                                lo=0.1, hi=100.0, evidence="assumed", plausible=(1.0, 10.0)),
+    "splay_open_deg": Param(math.degrees(G.SPLAY_OPEN_RAD), "each finger's opening beyond parallel in the open "
+                            "pose, deg. Assumed: the paper gives no pose (Fig. 1a is a drawing); wide enough "
+                            "that a ball 69 mm off centre meets the inner pads; plausible 20-60 deg (narrower "
+                            "and the fingertips close the mouth below 140 mm, wider and the proximal pads face "
+                            "the ball)", lo=0.0, hi=89.0, evidence="assumed", plausible=(20.0, 60.0)),
+    "pivot_y_m": Param(G.PIVOT_Y_M, "|y| of each finger's proximal pivot, m. Assumed: the paper sizes the hand on "
+                       "'a typical male hand' without numbers; a palm 70-100 mm broad at the finger bases with "
+                       "16 mm fingers: plausible 0.02-0.045 m", lo=0.005, hi=0.2, evidence="assumed",
+                       plausible=(0.02, 0.045)),
     "joint_ramp_s": Param(0.02, "time for a joint's target velocity to ramp up to joint_speed, s (keeps "
                           "the start-up torque below the sequencing threshold)", lo=0.0, hi=1.0),
     "joint_torque_max_n_m": Param(0.6, "actuator torque limit per joint, N m (about 10 N at the proximal "
@@ -79,6 +98,17 @@ PARAMS: dict[str, Param] = {
                                         "free-motion torque (~0.01 N m), below a contact squeeze (~0.3 N m at "
                                         "the 0.6 N m limit); plausible 0.02-0.3 N m", lo=0.0, hi=50.0,
                                         evidence="assumed", plausible=(0.02, 0.3)),
+    "carriage_latency_s": Param(0.022, "time from a new lateral target (the controller's service call to the "
+                                "carriage's position controller, paper Sec. III-A) to the carriage starting to "
+                                "move, s. Assumed: the paper gives none; a ROS 1 service round trip on one "
+                                "machine plus a controller update is a few ms to tens of ms; plausible "
+                                "0.005-0.1 s. The default is that range's log-midpoint, not a fit",
+                                lo=0.0, hi=1.0, evidence="assumed", plausible=(0.005, 0.1)),
+    "carriage_acc_m_s2": Param(10.0, "acceleration (and deceleration) of the carriage's moves, m/s^2. Assumed: "
+                               "the paper gives its speed cap only; a position-controlled Gazebo prismatic joint "
+                               "reaching 0.85 m/s in 17-425 ms: plausible 2-50 m/s^2. The default is that "
+                               "range's log-midpoint, not a fit", lo=0.1, hi=1000.0, evidence="assumed",
+                               plausible=(2.0, 50.0)),
     "carriage_speed_max_m_s": Param(0.85, "lateral carriage speed limit, m/s (paper: up to 0.85)", lo=0.0,
                                     hi=5.0),
     "lift_speed_m_s": Param(0.25, "lift speed, m/s", lo=0.0, hi=5.0),
@@ -97,6 +127,10 @@ PARAMS: dict[str, Param] = {
     "tracking_latency_s": Param(0.0, "delay of the tracked ball position, s (vision pipeline); the "
                                 "predictor does not compensate it", lo=0.0, hi=0.2),
 }
+
+# a contact point this far apart still counts for the max_vel cap: the step that pushed the ball out has
+# already separated it (1 mm per step at 1 m/s and 1 kHz)
+SEPARATION_WINDOW_M = 0.002
 
 _PAD_NAMES = tuple(f"pad_{f}{k}" for f in ("l", "r") for k in range(G.N_PHALANGES))
 _PHALANX_NAMES = tuple(f"phalanx_{f}{k}" for f in ("l", "r") for k in range(G.N_PHALANGES))
@@ -141,6 +175,9 @@ class TactileBallPlant(SimPlant):
         self._torque_limits = [P["joint_torque_max_n_m"]] * 6
         self._close = [False, False]
         self._carriage_target = 0.0
+        self._carriage_calls: list[tuple[float, float]] = []  # (time it takes effect, target), pending
+        self._carriage_goal = 0.0    # the target in effect, m
+        self._carriage_ref = [0.0, 0.0]  # the position controller's profile: position (m), velocity (m/s)
         self._lift_target = 0.0
         self._read_state()
         return self.observe()
@@ -150,7 +187,7 @@ class TactileBallPlant(SimPlant):
         p = self._p
         shape = p.createCollisionShape(p.GEOM_PLANE)
         self.ground = p.createMultiBody(0.0, shape, -1, [0, 0, 0])
-        p.changeDynamics(self.ground, -1, lateralFriction=P["ground_friction"], restitution=0.5)
+        p.changeDynamics(self.ground, -1, lateralFriction=P["ground_friction"], restitution=0.0)  # Gazebo's default
 
     def _build_ball(self, P):
         p = self._p
@@ -193,8 +230,8 @@ class TactileBallPlant(SimPlant):
         for finger in G.FINGERS:
             s = G.finger_sign(finger)
             parent = palm  # the palm's link frame is at its centre, half its depth behind the face
-            position = np.array([G.PIVOT_X_M + half[0], s * G.PIVOT_Y_M, 0.0])
-            yaw = s * G.SPLAY_OPEN_RAD
+            position = np.array([G.PIVOT_X_M + half[0], s * P["pivot_y_m"], 0.0])
+            yaw = s * math.radians(P["splay_open_deg"])
             for length in G.PHALANX_LENGTHS_M:
                 # Link frame at the pivot, x along the phalanx; shape and centre of mass mid-length.
                 # (PyBullet 3.2.7: a child's position is relative to its parent's link frame, and a
@@ -252,7 +289,10 @@ class TactileBallPlant(SimPlant):
         """Latch the controller's command until the next control tick."""
         self._close[0] = cmd["close_left"] > 0.5
         self._close[1] = cmd["close_right"] > 0.5
-        self._carriage_target = float(cmd["carriage_y_target"])
+        target = float(cmd["carriage_y_target"])
+        if target != self._carriage_target:  # a new service call: it takes effect after the latency
+            self._carriage_target = target
+            self._carriage_calls.append((self.t + self.params["carriage_latency_s"], target))
         self._lift_target = float(cmd["lift_z_target"])
 
     def advance(self) -> None:
@@ -280,15 +320,69 @@ class TactileBallPlant(SimPlant):
         target = [speed * min(1.0, (t - ta) / ramp_s) if ta >= 0 else 0.0 for ta in t_active]
         p.setJointMotorControlArray(g, self._joint_links, p.VELOCITY_CONTROL, targetVelocities=target,
                                     forces=self._torque_limits)
-        p.setJointMotorControl2(g, self._carriage_joint, p.POSITION_CONTROL,
-                                targetPosition=self._carriage_target, force=200.0, positionGain=0.2,
-                                maxVelocity=P["carriage_speed_max_m_s"])
+        while self._carriage_calls and self._carriage_calls[0][0] <= self.t + 1e-12:
+            self._carriage_goal = self._carriage_calls.pop(0)[1]
         p.setJointMotorControl2(g, self._lift_joint, p.POSITION_CONTROL, targetPosition=self._lift_target,
                                 force=200.0, positionGain=0.2, maxVelocity=P["lift_speed_m_s"])
+        cap = P["contact_max_vel_m_s"]
         for _ in range(self.physics.substeps):
+            self._drive_carriage(P)
             p.stepSimulation()
+            if cap < 100.0:
+                self._cap_separation(cap)
         self.t += self.physics.control_timestep_s
         self._read_state()
+
+    def _drive_carriage(self, P) -> None:
+        """The carriage's position controller for one physics step: a move to the goal in effect at
+        `carriage_acc_m_s2` and at most `carriage_speed_max_m_s` (decelerating to stop on it), tracked by a
+        velocity servo with a position correction (bandwidth 50 rad/s), as the paper A arm carriage."""
+        h = self.physics.timestep_s
+        acc, vmax = P["carriage_acc_m_s2"], P["carriage_speed_max_m_s"]
+        x, v = self._carriage_ref
+        dx = self._carriage_goal - x
+        v_stop = math.copysign(math.sqrt(2.0 * acc * abs(dx)), dx)  # the fastest speed that still stops on it
+        v_des = max(-vmax, min(vmax, v_stop))
+        v += max(-acc * h, min(acc * h, v_des - v))
+        x += v * h
+        if abs(self._carriage_goal - x) < 1e-6 and abs(v) < acc * h:
+            x, v = self._carriage_goal, 0.0
+        self._carriage_ref = [x, v]
+        p = self._p
+        y = p.getJointState(self.gripper, self._carriage_joint)[0]  # this physics step's, not the tick's
+        p.setJointMotorControl2(self.gripper, self._carriage_joint, p.VELOCITY_CONTROL,
+                                targetVelocity=v + 50.0 * (x - y), force=200.0)
+
+    def _cap_separation(self, cap: float) -> None:
+        """ODE's max_vel on the ball's contacts with the hand: the part of the ball's velocity that separates it
+        from a touched link faster than `cap` (m/s, along the contact normal, relative to the link's own
+        velocity at the contact point) is removed. The hand is driven by servos, so it is not pushed back."""
+        p = self._p
+        contacts = p.getContactPoints(self.ball, self.gripper)
+        if not contacts:
+            return
+        (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(self.ball)
+        bx, by, bz = p.getBasePositionAndOrientation(self.ball)[0]
+        links = {c[4] for c in contacts}
+        states = dict(zip(links, p.getLinkStates(self.gripper, sorted(links), computeLinkVelocity=1), strict=True))
+        changed = False
+        for c in contacts:
+            if c[8] > SEPARATION_WINDOW_M:  # not touching, nor just separated by this step
+                continue
+            (ax, ay, az), (qx, qy, qz), (nx, ny, nz) = c[5], c[6], c[7]  # on the ball, on the link, link -> ball
+            st = states[c[4]]
+            (lx, ly, lz), (lvx, lvy, lvz), (lwx, lwy, lwz) = st[0], st[6], st[7]
+            rx, ry, rz = ax - bx, ay - by, az - bz  # ball centre -> contact
+            sx, sy, sz = qx - lx, qy - ly, qz - lz  # link's centre of mass -> contact
+            u = ((vx + wy * rz - wz * ry) - (lvx + lwy * sz - lwz * sy)) * nx \
+                + ((vy + wz * rx - wx * rz) - (lvy + lwz * sx - lwx * sz)) * ny \
+                + ((vz + wx * ry - wy * rx) - (lvz + lwx * sy - lwy * sx)) * nz
+            if u > cap:
+                k = u - cap
+                vx, vy, vz = vx - k * nx, vy - k * ny, vz - k * nz
+                changed = True
+        if changed:
+            p.resetBaseVelocity(self.ball, [vx, vy, vz], [wx, wy, wz])
 
     def _read_state(self) -> None:
         """Read everything the tick needs from PyBullet once: actuators, ball, contacts."""
