@@ -222,13 +222,21 @@ def test_stop_signal_stops_cleanly_and_the_same_command_resumes(tmp_path):
     assert len(list(trials.glob("*.mcap"))) == 15
 
 
-def test_rerun_recordings_pass_the_viewers_own_verifier(tiny_run):
+def test_rerun_recordings_pass_the_viewers_own_verifier(tiny_run, tmp_path):
+    """Recordings as the runner writes them (--rerun failures) and as replay builds them from a log (the
+    default, on demand) both pass Rerun's own verifier."""
     import subprocess
     import sys
 
+    from scooplab.log.mcap_io import read_trial
+    from scooplab.log.rerun_io import write_rrd
+    from scooplab.runner.pool import RERUN_RATE_HZ
+
     run_dir, _ = tiny_run
-    recordings = sorted((run_dir / "trials").glob("*.rrd"))
-    assert recordings, "the tiny run writes recordings for its failures"
+    recordings = sorted((run_dir / "trials").glob("*.rrd"))  # the tiny run's failures: there may be none
+    for mcap in sorted((run_dir / "trials").glob("*.mcap"))[:2]:
+        write_rrd(tmp_path / f"{mcap.stem}.rrd", read_trial(mcap), max_rate_hz=RERUN_RATE_HZ)
+        recordings.append(tmp_path / f"{mcap.stem}.rrd")
     r = subprocess.run([sys.executable, "-m", "rerun", "rrd", "verify", *map(str, recordings)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
