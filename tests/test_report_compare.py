@@ -227,6 +227,18 @@ def _frame(run):
     return index.load_index(run)[0].drop(columns="path")
 
 
+def _failed_same_size(log, size: int, tmp: Path):
+    """`log` turned into a failure whose file has exactly `size` bytes: "success" -> "failure" keeps the
+    length, but the compressed records may not, so the reason's last letters are varied until it fits."""
+    log.meta["outcome"] = "failure"
+    reason = log.meta["reason"]
+    for tail in ("", "a", "b", "c", "x", "y", "z", "aa", "ab", "ba", "zz", "q", "qq"):
+        log.meta["reason"] = reason[: len(reason) - len(tail)] + tail
+        if write_trial(tmp / "probe.mcap", log) == size:
+            return log
+    raise AssertionError(f"no same-size failure of {log.meta['trial_id']}")
+
+
 def test_same_size_new_content_updates_the_report_and_is_the_only_file_read(tmp_path, template, monkeypatch):
     run = write_run(tmp_path / "run", template, BASE)
     before = build(run, "csv")
@@ -241,8 +253,7 @@ def test_same_size_new_content_updates_the_report_and_is_the_only_file_read(tmp_
     st = victim.stat()
     log = read_trial(victim)
     assert log.meta["outcome"] == "success"
-    log.meta["outcome"] = "failure"  # same length: the file keeps its size
-    write_trial(victim, log)
+    write_trial(victim, _failed_same_size(log, st.st_size, tmp_path))
     os.utime(victim, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
     assert victim.stat().st_size == st.st_size and victim.stat().st_mtime_ns != st.st_mtime_ns
     after = build(run, "csv")
@@ -261,11 +272,9 @@ def test_content_changed_in_place_with_size_and_mtime_put_back_is_noticed(tmp_pa
     index.load_index(run)
     victim = next((run / "trials").glob("reactive__*r000.mcap"))
     st = victim.stat()
-    log = read_trial(victim)
-    log.meta["outcome"] = "failure"
+    log = _failed_same_size(read_trial(victim), st.st_size, tmp_path)
     write_trial(tmp_path / "other.mcap", log)
     new = (tmp_path / "other.mcap").read_bytes()
-    assert len(new) == st.st_size
     with open(victim, "r+b") as f:  # in place: same inode, same size
         f.write(new)
     os.utime(victim, ns=(st.st_atime_ns, st.st_mtime_ns))
