@@ -178,6 +178,8 @@ class TactileBallPlant(SimPlant):
         self._carriage_calls: list[tuple[float, float]] = []  # (time it takes effect, target), pending
         self._carriage_goal = 0.0    # the target in effect, m
         self._carriage_ref = [0.0, 0.0]  # the position controller's profile: position (m), velocity (m/s)
+        self._carriage_sent = False
+        self._after_step = None  # (contacts, ball position, ball velocity) read after the last physics step
         self._lift_target = 0.0
         self._read_state()
         return self.observe()
@@ -328,15 +330,15 @@ class TactileBallPlant(SimPlant):
         for _ in range(self.physics.substeps):
             self._drive_carriage(P)
             p.stepSimulation()
-            if cap < 100.0:
-                self._cap_separation(cap)
+            self._after_step = self._cap_separation(cap) if cap < 100.0 else None
         self.t += self.physics.control_timestep_s
         self._read_state()
 
     def _drive_carriage(self, P) -> None:
         """The carriage's position controller for one physics step: a move to the goal in effect at
         `carriage_acc_m_s2` and at most `carriage_speed_max_m_s` (decelerating to stop on it), tracked by a
-        velocity servo with a position correction (bandwidth 50 rad/s), as the paper A arm carriage."""
+        velocity servo with a position correction (bandwidth 50 rad/s), as the paper A arm carriage. The motor
+        is sent a new target only while the profile moves."""
         h = self.physics.timestep_s
         acc, vmax = P["carriage_acc_m_s2"], P["carriage_speed_max_m_s"]
         x, v = self._carriage_ref
@@ -347,24 +349,31 @@ class TactileBallPlant(SimPlant):
         x += v * h
         if abs(self._carriage_goal - x) < 1e-6 and abs(v) < acc * h:
             x, v = self._carriage_goal, 0.0
+        if [x, v] == self._carriage_ref and self._carriage_sent:
+            return  # at rest on its goal: the motor already holds it (Bullet re-reads the joint every step)
         self._carriage_ref = [x, v]
+        # PyBullet's PD motor, solved implicitly with the joint's state at the step: the velocity it asks for is
+        # kd (v - qdot) + kp (x - q) / h, so kp = 50 h and kd = 1 track the profile with a 50 rad/s correction
         p = self._p
-        y = p.getJointState(self.gripper, self._carriage_joint)[0]  # this physics step's, not the tick's
-        p.setJointMotorControl2(self.gripper, self._carriage_joint, p.VELOCITY_CONTROL,
-                                targetVelocity=v + 50.0 * (x - y), force=200.0)
+        p.setJointMotorControl2(self.gripper, self._carriage_joint, p.POSITION_CONTROL, targetPosition=x,
+                                targetVelocity=v, positionGain=50.0 * h, velocityGain=1.0, force=200.0)
+        self._carriage_sent = True
 
     def _cap_separation(self, cap: float) -> None:
         """ODE's max_vel on the ball's contacts with the hand: the part of the ball's velocity that separates it
         from a touched link faster than `cap` (m/s, along the contact normal, relative to the link's own
-        velocity at the contact point) is removed. The hand is driven by servos, so it is not pushed back."""
+        velocity at the contact point) is removed. The hand is driven by servos, so it is not pushed back.
+        Returns what it read (the contacts; the ball's position and velocity, or None if it needed neither), for
+        `_read_state` to reuse: a velocity reset changes no contact."""
         p = self._p
         contacts = p.getContactPoints(self.ball, self.gripper)
-        if not contacts:
-            return
-        (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(self.ball)
-        bx, by, bz = p.getBasePositionAndOrientation(self.ball)[0]
-        links = {c[4] for c in contacts}
-        states = dict(zip(links, p.getLinkStates(self.gripper, sorted(links), computeLinkVelocity=1), strict=True))
+        if not any(c[8] <= SEPARATION_WINDOW_M for c in contacts):
+            return contacts, None, None
+        (vx, vy, vz), (wx, wy, wz) = vel = p.getBaseVelocity(self.ball)
+        pos = p.getBasePositionAndOrientation(self.ball)[0]
+        bx, by, bz = pos
+        links = sorted({c[4] for c in contacts if c[8] <= SEPARATION_WINDOW_M})
+        states = dict(zip(links, p.getLinkStates(self.gripper, links, computeLinkVelocity=1), strict=True))
         changed = False
         for c in contacts:
             if c[8] > SEPARATION_WINDOW_M:  # not touching, nor just separated by this step
@@ -383,6 +392,8 @@ class TactileBallPlant(SimPlant):
                 changed = True
         if changed:
             p.resetBaseVelocity(self.ball, [vx, vy, vz], [wx, wy, wz])
+            vel = ((vx, vy, vz), (wx, wy, wz))
+        return contacts, pos, vel
 
     def _read_state(self) -> None:
         """Read everything the tick needs from PyBullet once: actuators, ball, contacts."""
@@ -393,7 +404,8 @@ class TactileBallPlant(SimPlant):
         self._q = [s[0] for s in states[2:]]
         self._tau = [s[3] for s in states[2:]]
         forces = [0.0] * G.N_PADS
-        contacts = p.getContactPoints(self.ball, self.gripper)
+        after, self._after_step = self._after_step, None
+        contacts = after[0] if after is not None else p.getContactPoints(self.ball, self.gripper)
         pad_index = self._pad_index
         for c in contacts:
             i = pad_index.get(c[4])
@@ -403,8 +415,11 @@ class TactileBallPlant(SimPlant):
         self._contact_pads = sum(f > 0 for f in forces)
         self._ball_ground = bool(p.getContactPoints(self.ball, self.ground))
         self._pad_history = self._pad_history[1:] + [forces]
-        self._ball_pos, _ = p.getBasePositionAndOrientation(self.ball)
-        self._ball_vel, _ = p.getBaseVelocity(self.ball)
+        if after is not None and after[1] is not None:
+            self._ball_pos, self._ball_vel = after[1], after[2][0]
+        else:
+            self._ball_pos, _ = p.getBasePositionAndOrientation(self.ball)
+            self._ball_vel, _ = p.getBaseVelocity(self.ball)
         self._track_history = self._track_history[1:] + [self._ball_pos[:2]]
 
     def truth(self) -> dict[str, float]:
