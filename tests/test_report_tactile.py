@@ -286,3 +286,18 @@ def test_a_table1_row_lands_on_the_lead_it_names():
         t.add("predictive", SLOW, 0.0, lead, success=1)
     table = table1(t.frame())
     assert {(r.lead_s, r.delay_ms) for r in table.itertuples()} == {(0.04, -133), (0.17, 0), (0.30, 133)}
+
+
+def test_the_report_lists_the_constants_by_evidence_with_the_values_used():
+    from scooplab.report.constants import evidence_line, evidence_table
+
+    df = pd.DataFrame({"scene": ["tactile_ball"] * 3, "controller": ["reactive", "predictive", "reactive"],
+                       "ball_restitution": [0.0] * 3, "carriage_latency_s": [0.01, 0.02, 0.02]})
+    table = evidence_table(df).set_index("name")
+    assert table.loc["ball_restitution", ["evidence", "value"]].tolist() == ["sourced", "0"]
+    assert table.loc["carriage_latency_s", ["evidence", "value", "plausible"]].tolist() == \
+        ["assumed", "varies", "0.005-0.1"]
+    assert table.loc["splay_open_deg", "value"] == "(not in the logs)"
+    line = evidence_line(df)
+    assert line.startswith("Constants by evidence") and "sourced 3: " in line and "calibrated 0" in line
+    assert evidence_line(pd.DataFrame({"scene": ["no_such_scene"]})) == ""

@@ -12,6 +12,7 @@ from pathlib import Path
 import pandas as pd
 
 from . import render
+from .constants import evidence_line
 from .scooping_data import (
     ALPHA,
     COMPARISON_COLUMNS,
@@ -168,7 +169,8 @@ def _notes(d: pd.DataFrame, table: pd.DataFrame) -> str:
         late = pd.to_numeric(d["loop_late_max_s"], errors="coerce").dropna()
         lines.append(f"Rig control loop over {len(hz)} trials: {hz.mean():.0f} Hz mean (min {hz.min():.0f}), period "
                      f"p99 {1e3 * p99.max():.2f} ms, worst lateness {1e3 * late.max():.1f} ms.")
-    return "\n".join(lines)
+    lines.append(evidence_line(d))
+    return "\n".join(x for x in lines if x)
 
 
 def _sections(table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:

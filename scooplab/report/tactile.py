@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from . import render
+from .constants import evidence_line
 from .reference import TACTILE_TABLE1_COLUMNS, tactile_table1
 from .stats import chi2_2x2
 from .tactile_data import DELAY_READING, PAPER_SPEEDS_M_S, TABLE_LEADS_S, Counts, counts, prepare
@@ -190,7 +191,8 @@ def tactile_report(
     title = _title(trials, run_name, run_counts)
     disp = display_table(table)
     align = "r" * disp.shape[1]
-    notes = "\n".join(x for x in [DELAY_READING, _error_line(table, run_counts[3]), _paper_speed_note(table)] if x)
+    notes = "\n".join(x for x in [DELAY_READING, _error_line(table, run_counts[3]), _paper_speed_note(table),
+                                  evidence_line(trials)] if x)
     if not len(table):
         notes = (
             "No trial falls in a Table I row (offsets >= 0 at lead 0.30/0.17/0.04 s or reactive).\n" + notes
