@@ -135,3 +135,25 @@ def test_a_protocol_error_survives_pickling():
     e = ProtocolError("p.toml", "expected a number", "defaults.offset_mm", 7)
     f = pickle.loads(pickle.dumps(e))
     assert (str(f), f.key, f.line) == (str(e), "defaults.offset_mm", 7)
+
+
+def test_the_calibration_fit_rows_are_table1s_own_trials():
+    """calibrate-fit-rows.toml runs exactly the rows tactile-calibrate.toml fits, as table1.toml's trials: the
+    same ids and seeds, physics, noise, defaults and outcome, so a fit on it is a fit on table1.toml."""
+    from scooplab.cli import embedded_protocol
+    from scooplab.protocol import load
+    from scooplab.report.reference import tactile_table1
+
+    full = load(embedded_protocol("tactile/table1.toml"))
+    fit = load(embedded_protocol("tactile/calibrate-fit-rows.toml"))
+    seeds = {s.trial_id: s.seed for s in full.trials(reps=2)}
+    sub = fit.trials(reps=2)
+    assert sub and all(seeds.get(s.trial_id) == s.seed for s in sub)
+    assert (fit.physics, fit.noise, fit.defaults, fit.criterion, fit.outcome, fit.seed) == \
+        (full.physics, full.noise, full.defaults, full.criterion, full.outcome, full.seed)
+    cells = {(s.controller, s.params.get("lead_time_s"), s.params["ball_speed_m_s"], s.params["offset_mm"])
+             for s in sub}
+    ref = tactile_table1()
+    assert len(cells) == 27 == len(ref[ref.delay_ms == 0]) + len(ref[ref.offset_mm >= 57].drop_duplicates(
+        ["offset_mm", "speed_m_s"]))
+    assert {c[0] for c in cells if c[3] < 57} == {"predictive"}
