@@ -3,8 +3,12 @@
 The mechanism's behaviour lives here, the strategy does not: each finger has three revolute joints, each
 velocity-PI controlled in TORQUE_CONTROL at the physics rate; when a finger is commanded to close, its first
 joint gets a step in target velocity and each further joint starts only once its parent's actuator torque
-exceeds a threshold (latched), as in the paper's Gazebo plugin. A lateral prismatic carriage (position
-controlled, at most 0.85 m/s as in the paper) and a lift carry the hand.
+exceeds a threshold (latched), as in the paper's Gazebo plugin. A lateral prismatic carriage and a lift carry
+the hand; the carriage is a position controller commanded by a service call (a new target acts after
+`carriage_latency_s`, then a move at `carriage_acc_m_s2` and at most the paper's 0.85 m/s).
+
+Contacts are as the authors' Gazebo 9 / ODE had them by default: no restitution, and the hand pushes the ball
+out at no more than ODE's max_vel (`contact_max_vel_m_s`): near-plastic impacts.
 
 Observation (dict, control rate; gripper frame = world translated by carriage and lift, see
 `scooplab.robots.tactile_gripper`):
@@ -359,7 +363,7 @@ class TactileBallPlant(SimPlant):
                                 targetVelocity=v, positionGain=50.0 * h, velocityGain=1.0, force=200.0)
         self._carriage_sent = True
 
-    def _cap_separation(self, cap: float) -> None:
+    def _cap_separation(self, cap: float) -> tuple[tuple, tuple | None, tuple | None]:
         """ODE's max_vel on the ball's contacts with the hand: the part of the ball's velocity that separates it
         from a touched link faster than `cap` (m/s, along the contact normal, relative to the link's own
         velocity at the contact point) is removed. The hand is driven by servos, so it is not pushed back.
