@@ -274,9 +274,10 @@ def test_late_grasps_hold_at_the_lower_speeds_and_fail_at_the_highest(fast_succe
 def test_a_table1_row_lands_on_the_lead_it_names():
     """The corrected reading both ways: each paper row's lead_s maps to its delay, and a run's trial at that lead
     lands in that row (+133 ms = 0.30 s, early; -133 ms = 0.04 s, late)."""
-    from scooplab.report.tactile_data import DELAY_READING, TABLE_LEADS_S
+    from scooplab.report.tactile_data import DELAY_READING, TABLE_LEADS_S, lead_for_delay
 
     assert TABLE_LEADS_S == {0.30: 133, 0.17: 0, 0.04: -133} and "early" in DELAY_READING
+    assert [lead_for_delay(d) for d in (133, 0, -133)] == [0.30, 0.17, 0.04]
     ref = tactile_table1()
     assert sorted(set(zip(ref.lead_s, ref.delay_ms, strict=True))) == [(0.04, -133), (0.17, 0), (0.30, 133)]
     early_rows = ref[ref.lead_s == 0.30]

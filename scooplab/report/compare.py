@@ -293,9 +293,9 @@ def _diff_cell(d: float) -> str:
 
 def _predictive_label(delay_ms: int) -> str:
     """"predictive 0.30 s (delay +133 ms)": the lead a Table I delay stands for, and the delay as printed."""
-    from .tactile_data import TABLE_LEADS_S
+    from .tactile_data import lead_for_delay
 
-    lead = next(t for t, d in TABLE_LEADS_S.items() if d == delay_ms)
+    lead = lead_for_delay(delay_ms)
     return f"predictive {lead:.2f} s (delay {delay_ms:+d} ms)" if delay_ms else f"predictive {lead:.2f} s (delay 0 ms)"
 
 

@@ -23,7 +23,7 @@ from . import render
 from .constants import evidence_line
 from .reference import TACTILE_TABLE1_COLUMNS, tactile_table1
 from .stats import chi2_2x2
-from .tactile_data import DELAY_READING, PAPER_SPEEDS_M_S, TABLE_LEADS_S, Counts, counts, prepare
+from .tactile_data import DELAY_READING, PAPER_SPEEDS_M_S, TABLE_LEADS_S, Counts, counts, lead_for_delay, prepare
 from .tactile_display import LATEX_HEADERS, display_table
 from .tactile_figures import figures
 from .tactile_findings import Finding, findings
@@ -102,7 +102,7 @@ def table1(trials: pd.DataFrame) -> pd.DataFrame:
             "offset_mm": off,
             "speed_m_s": spd,
             "delay_ms": dl,
-            "lead_s": next(t for t, d in TABLE_LEADS_S.items() if d == dl),
+            "lead_s": lead_for_delay(dl),
             "chi2": chi2,
             "p_value": p,
         }

@@ -22,6 +22,7 @@ __all__ = [
     "PAPER_OFFSET_RUN_MM",
     "PAPER_SPEEDS_M_S",
     "TABLE_LEADS_S",
+    "lead_for_delay",
     "Counts",
     "counts",
     "curve_argmax",
@@ -47,6 +48,13 @@ TABLE_LEADS_S = {0.30: 133, 0.17: 0, 0.04: -133}
 #: One sentence for the report: which reading of "Delay" it uses, and why.
 DELAY_READING = ("Delay = grasp time - optimum, with grasp times as leads before contact (the caption and "
                  "Sec. IV): +133 ms is the early grasp, 0.30 s before contact, -133 ms the late one, 0.04 s.")
+
+
+def lead_for_delay(delay_ms: float) -> float:
+    """The lead before contact (s) that a Table I delay (ms: +133, 0, -133) stands for (KeyError otherwise)."""
+    return {d: t for t, d in TABLE_LEADS_S.items()}[int(delay_ms)]
+
+
 #: A run lead time matches a Table I lead when within this tolerance (s).
 LEAD_TOL_S = 0.005
 

@@ -16,9 +16,9 @@ from .reference import tactile_table1
 from .tactile_data import (
     OPTIMUM_LEAD_S,
     PAPER_OFFSET_RUN_MM,
-    TABLE_LEADS_S,
     counts,
     lead_curve,
+    lead_for_delay,
     lead_mask,
     prepare,
     sweep_leads,
@@ -46,7 +46,7 @@ def _new_figure(width: float, height: float) -> Figure:
 def _controller_mask(d: pd.DataFrame, delay: int | None) -> pd.Series:
     if delay is None:
         return d["controller"] == "reactive"
-    lead = next(t for t, dl in TABLE_LEADS_S.items() if dl == delay)
+    lead = lead_for_delay(delay)
     return lead_mask(d, lead)
 
 
