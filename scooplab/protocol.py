@@ -14,6 +14,9 @@ Tables:
     [[conditions]] controller = "...", repetitions = N, and parameters: a list value is a factor; each block
                  expands to the product of its lists x repetitions
     [outcome]    criterion = "..." (default: the scene's), and its parameters
+    [calibration] study = "<name>", fit = [{ <Table I key> = value | [values] }, ...], values = { ... }: assumed
+                 constants fitted by a declared study on declared Table I rows (every other row is held out);
+                 the values apply like [defaults], which may not set them again; each trial logs the record
 
 Seeds: a trial's seed derives from the protocol seed and the trial's identity (its id) through numpy's
 SeedSequence, never from its position in the run, so worker count and order change nothing.
@@ -115,6 +118,26 @@ class Condition:
     index: int
 
 
+@dataclass(frozen=True)
+class Calibration:
+    """A protocol's [calibration]: assumed constants fitted by a study on declared Table I rows.
+
+    Attributes:
+        study: the study's name (its file protocols/studies/<study>.toml, its report results/studies/<study>/).
+        fit: the Table I rows it was fitted on, as filters over the paper's condition keys
+            (`scooplab.report.compare.CONDITION_KEYS`); every other row is held out.
+        values: parameter -> fitted value: each an assumed constant, inside its declared plausible range.
+    """
+
+    study: str
+    fit: tuple[dict[str, Any], ...]
+    values: dict[str, Any]
+
+    def record(self) -> dict[str, Any]:
+        """What each trial logs (metadata ``calibration``)."""
+        return {"study": self.study, "fit": [dict(f) for f in self.fit], "values": dict(self.values)}
+
+
 @dataclass
 class Protocol:
     path: Path
@@ -130,6 +153,7 @@ class Protocol:
     conditions: list[Condition]
     criterion: str
     outcome: dict[str, Any] = field(default_factory=dict)
+    calibration: Calibration | None = None
 
     def trials(self, reps: int | None = None) -> list[TrialSpec]:
         """Every trial, in a stable order; `reps` overrides the repetitions of every condition."""
@@ -144,7 +168,8 @@ class Protocol:
     def combinations(self) -> Iterator[tuple[Condition, dict[str, Any], str, dict[str, Any]]]:
         """Every distinct parameter combination, before repetitions, in the order of `trials`:
         (its condition block, its condition values, its trial id without the "__r000", every parameter)."""
-        base = {**declared_defaults(self.scene, None, self.criterion), **self.defaults, **self.outcome}
+        fitted = self.calibration.values if self.calibration else {}
+        base = {**declared_defaults(self.scene, None, self.criterion), **fitted, **self.defaults, **self.outcome}
         for cond in self.conditions:
             ctrl_defaults = defaults(controllers.REGISTRY[cond.controller].PARAMS)
             keys = list(cond.values)
@@ -306,7 +331,7 @@ class _Validator:
         return v
 
     def protocol(self, doc: dict, raw: bytes) -> Protocol:
-        known = {"protocol", "physics", "defaults", "noise", "conditions", "outcome"}
+        known = {"protocol", "physics", "defaults", "noise", "conditions", "outcome", "calibration"}
         for k in doc:
             if k not in known:
                 self.fail(k, f"unknown table; expected one of {', '.join(sorted(known))}")
@@ -344,10 +369,60 @@ class _Validator:
         self.values(dflt, {**any_ctrl, **shared}, "defaults")
         noise = self.noise(self.table(doc, "noise"), {**any_ctrl, **shared})
         conditions = self.conditions(doc.get("conditions"), scene, criterion)
+        calib = None
+        if "calibration" in doc:
+            calib = self.calibration(self.table(doc, "calibration"), paper, {**any_ctrl, **shared}, noise)
+            self.not_reset(calib, dflt, out_tab, conditions)
         protocol = Protocol(self.path, raw, name, paper, scene, seed, description, physics, dflt, noise,
-                            conditions, criterion, out_tab)
+                            conditions, criterion, out_tab, calib)
         self.count(protocol)
         return protocol
+
+    def calibration(self, tab: dict, paper: str, spec: dict[str, Param], noise: list[Noise]) -> Calibration:
+        from scooplab.report.calibration import fit_problem, paper_rows
+
+        self.known_keys(tab, "calibration", ("study", "fit", "values"))
+        study = tab.get("study")
+        if not isinstance(study, str) or not NAME_RE.fullmatch(study):
+            self.fail("calibration.study", "expected the study's name (letters, digits, '_', '.', '-')", "calibration")
+        if paper not in ("A", "B"):
+            self.fail("calibration", "a calibration is fitted on a paper's Table I rows: [protocol] names no paper",
+                      "calibration")
+        fit = tab.get("fit")
+        problem = fit_problem(paper, fit, paper_rows(paper))
+        if problem:
+            self.fail("calibration.fit", problem, "calibration")
+        values = tab.get("values")
+        if not isinstance(values, dict) or not values:
+            self.fail("calibration.values", "expected a table of the fitted values, e.g. { name = 1.0 }",
+                      "calibration")
+        noisy = {n.param for n in noise}
+        for k, v in values.items():
+            key = f"calibration.values.{k}"
+            p = spec.get(k)
+            if p is None:
+                self.fail(key, "unknown parameter" + _suggest(k, spec), "calibration")
+            if p.evidence != "assumed":
+                self.fail(key, f"a calibration fits assumed constants only; this parameter is "
+                          f"{p.evidence or 'not declared assumed'} (its declaration says so)", "calibration")
+            problem = p.check(v)
+            lo, hi = p.plausible or (-math.inf, math.inf)
+            if problem is None and not lo <= v <= hi:
+                problem = f"expected a value inside its declared plausible range {lo:g} .. {hi:g}, got {v}"
+            if problem:
+                self.fail(key, problem, "calibration")
+            if k in noisy:
+                self.fail(key, "also drawn by [noise]: a fitted constant has one value", "calibration")
+        return Calibration(study, tuple(dict(f) for f in fit), dict(values))
+
+    def not_reset(self, calib: Calibration, dflt: dict, out_tab: dict, conditions: list[Condition]) -> None:
+        """A fitted value is set once: [defaults], [outcome] and the conditions may not set it again."""
+        for table, tab, i in [("defaults", dflt, 0), ("outcome", out_tab, 0),
+                              *(("conditions", c.values, c.index) for c in conditions)]:
+            for k in tab:
+                if k in calib.values:
+                    self.fail(f"{table}.{k}", f"set by [calibration] (study {calib.study}); to run another value, "
+                              "use a protocol without that calibration", table, i)
 
     def physics(self, tab: dict) -> PhysicsSpec:
         spec = {"timestep_s": Param(0.001, "", lo=1e-5, hi=0.1),

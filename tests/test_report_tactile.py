@@ -135,6 +135,8 @@ def test_table1_csv_columns_are_the_reference_ones_plus_paper():
         "reactive_ci_high_pct",
         "control_errors",
         "reactive_errors",
+        "control_role",
+        "reactive_role",
     }
     back = pd.read_csv(io.StringIO(render.render_csv(table)))
     assert len(back) == len(table)

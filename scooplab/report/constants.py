@@ -1,7 +1,8 @@
 """What the run's physical constants rest on: sourced, assumed or calibrated, as their declarations say.
 
 The values come from the run's trial index (each trial's logged parameters); the class of each constant comes
-from its `Param` declaration in the scene or controller that owns it (`scooplab.params.Param.evidence`). A
+from its `Param` declaration in the scene or controller that owns it (`scooplab.params.Param.evidence`), except
+that an assumed constant the run's protocol fitted ([calibration], logged by each trial) is "calibrated" here. A
 constant whose value differs between trials is shown as "varies" (a swept or noise-drawn parameter); one the
 trials did not log (an older run) as "(not in the logs)".
 """
@@ -43,12 +44,16 @@ def _value(trials: pd.DataFrame, name: str) -> str:
 
 def evidence_table(trials: pd.DataFrame) -> pd.DataFrame:
     """One row per classified constant: ``name``, ``evidence``, ``value`` (as the trials used it) and
-    ``plausible`` (an assumed constant's declared range, else "")."""
+    ``plausible`` (an assumed or calibrated constant's declared range, else "")."""
+    from .calibration import run_calibration
+
+    fitted = (run_calibration(trials)[0] or {}).get("values") or {}
     rows = []
     for name, p in sorted(_declarations(trials).items()):
         if p.evidence in EVIDENCE_CLASSES:
             rng = f"{p.plausible[0]:g}-{p.plausible[1]:g}" if p.plausible else ""
-            rows.append({"name": name, "evidence": p.evidence, "value": _value(trials, name), "plausible": rng})
+            evidence = "calibrated" if name in fitted and p.evidence == "assumed" else p.evidence
+            rows.append({"name": name, "evidence": evidence, "value": _value(trials, name), "plausible": rng})
     return pd.DataFrame(rows, columns=["name", "evidence", "value", "plausible"])
 
 
@@ -62,7 +67,8 @@ def evidence_line(trials: pd.DataFrame) -> str:
     parts = []
     for cls in EVIDENCE_CLASSES:
         sel = table[table["evidence"] == cls]
-        items = [f"{r.name} {r.value}" + (f" (plausible {r.plausible})" if r.plausible else "")
+        word = "searched" if cls == "calibrated" else "plausible"
+        items = [f"{r.name} {r.value}" + (f" ({word} {r.plausible})" if r.plausible else "")
                  for r in sel.itertuples()]
         parts.append(f"{cls} {len(sel)}" + (f": {', '.join(items)}" if items else ""))
     rest = len(decl) - len(table)

@@ -41,7 +41,7 @@ def _trial_names(trials: Path) -> list[str]:
 
 
 CACHE_NAME = ".index-cache.json"  # in RUN_DIR; a cache of rows keyed by file, never trusted blindly
-CACHE_VERSION = 4  # 2: first_events columns; 3: loop timing columns; 4: columnar, stamps with ctime and inode
+CACHE_VERSION = 5  # 2: first_events columns; 3: loop timing; 4: columnar, stamps with ctime and inode; 5: calibration
 #: A cached row is only trusted without a look at its file when the file's last change (ctime) is this much
 #: older than the scan that cached it: a file rewritten within the timestamp granularity of that scan could
 #: otherwise keep its size and times (the "racy" case).
@@ -63,6 +63,8 @@ def _row_of(meta: dict, path: Path) -> dict:
     if "outcome" not in meta:
         raise LogError(path, "no outcome in its metadata; not counted")
     row = {k: meta.get(k) for k in META_COLUMNS}
+    cal = meta.get("calibration")  # the protocol's [calibration], as one JSON text (a column of strings)
+    row["calibration"] = json.dumps(cal) if isinstance(cal, dict) else None
     params = meta.get("params") or {}
     if isinstance(params, dict):
         for k, v in params.items():

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from . import render
+from .calibration import is_fit, run_calibration, summary_line
 from .constants import evidence_line
 from .reference import TACTILE_TABLE1_COLUMNS, tactile_table1
 from .stats import chi2_2x2
@@ -38,6 +39,7 @@ TABLE1_COLUMNS = (
     + ("control_ci_low_pct", "control_ci_high_pct", "reactive_ci_low_pct", "reactive_ci_high_pct")
     + ("control_errors", "reactive_errors")
     + _PAPER_COLUMNS
+    + ("control_role", "reactive_role")
 )
 _COUNT_COLUMNS = ("control_n", "reactive_n", "control_errors", "reactive_errors", "paper_control_n")
 _COUNT_COLUMNS += ("paper_reactive_n",)
@@ -90,6 +92,7 @@ def table1(trials: pd.DataFrame) -> pd.DataFrame:
     for off, spd in reac_groups:
         keys.update((off, spd, float(dl)) for dl in TABLE_LEADS_S.values())
     paper = _paper_lookup()
+    fit = (run_calibration(trials)[0] or {}).get("fit")
     rows = []
     for off, spd, dl in sorted(keys):
         c, r = pred_groups.get((off, spd, dl)), reac_groups.get((off, spd))
@@ -111,10 +114,13 @@ def table1(trials: pd.DataFrame) -> pd.DataFrame:
         for col in _SIM_COLUMNS[4:]:
             row[f"paper_{col}"] = math.nan if ref is None else ref[col]
         row["paper_p_text"] = None if ref is None else str(ref["p_text"])
+        for side, group, delay in (("control", "predictive", dl), ("reactive", "reactive", None)):
+            cell = {"offset_mm": off, "speed_m_s": spd, "group": group, "delay_ms": delay}
+            row[f"{side}_role"] = "" if not fit else ("fit" if is_fit(fit, cell) else "held out")
         rows.append(row)
     out = pd.DataFrame(rows, columns=list(TABLE1_COLUMNS))
     for col in TABLE1_COLUMNS:
-        if col != "paper_p_text":
+        if col not in ("paper_p_text", "control_role", "reactive_role"):
             out[col] = pd.to_numeric(out[col], errors="coerce").astype(float)
     if len(out) and np.all(np.mod(out["offset_mm"], 1) == 0):
         out["offset_mm"] = out["offset_mm"].astype("int64")
@@ -191,8 +197,8 @@ def tactile_report(
     title = _title(trials, run_name, run_counts)
     disp = display_table(table)
     align = "r" * disp.shape[1]
-    notes = "\n".join(x for x in [DELAY_READING, _error_line(table, run_counts[3]), _paper_speed_note(table),
-                                  evidence_line(trials)] if x)
+    notes = "\n".join(x for x in [DELAY_READING, summary_line("B", trials), _error_line(table, run_counts[3]),
+                                  _paper_speed_note(table), evidence_line(trials)] if x)
     if not len(table):
         notes = (
             "No trial falls in a Table I row (offsets >= 0 at lead 0.30/0.17/0.04 s or reactive).\n" + notes

@@ -29,7 +29,8 @@ def display_table(table: pd.DataFrame) -> pd.DataFrame:
 
     Columns: offset, speed, delay, ``n`` as sim/paper, success % as ``rate [Wilson 95 %]`` and the
     paper's rate, chi-square sim and paper, p with the paper's asterisks (``*`` < 0.05, ``**`` < 0.01)
-    sim and paper, and the error trials of the row (control/reactive) when the run has any.
+    sim and paper, for a calibrated run whether the control / reactive cells were fitted or held out
+    (``fit/held``), and the error trials of the row (control/reactive) when the run has any.
 
     Args:
         table: output of :func:`table1`.
@@ -72,6 +73,10 @@ def display_table(table: pd.DataFrame) -> pd.DataFrame:
             "p pap": ["" if pd.isna(v) else str(v) for v in t["paper_p_text"]],
         }
     )
+    if "control_role" in t and (t["control_role"] != "").any():  # a calibrated run: which cells were fitted
+        short = {"fit": "fit", "held out": "held", "": "-"}
+        disp["role c/r"] = [f"{short[a]}/{short[b]}" for a, b in zip(t["control_role"], t["reactive_role"],
+                                                                      strict=True)]
     ce, re_ = t["control_errors"], t["reactive_errors"]
     if int(ce.fillna(0).sum()) or int(re_.fillna(0).sum()):
         disp["err c/r"] = [
@@ -95,5 +100,6 @@ LATEX_HEADERS = {
     "chi2 pap": r"$\chi^2$ pap",
     "p sim": r"$p$ sim",
     "p pap": r"$p$ pap",
+    "role c/r": r"role c/r",
     "err c/r": r"err c/r",
 }

@@ -117,6 +117,7 @@ def trial_meta(protocol: Protocol, spec: TrialSpec, params: dict[str, Any], draw
                verdict: tuple[str, str], tick: int) -> dict[str, Any]:
     """The metadata every trial log carries (identity, parameters, outcome, physics, provenance)."""
     dt = protocol.physics.control_timestep_s
+    calibration = {"calibration": protocol.calibration.record()} if protocol.calibration else {}
     return {
         "trial_id": spec.trial_id, "protocol_name": protocol.name, "paper": protocol.paper,
         "scene": protocol.scene, "controller": spec.controller, "condition": spec.condition,
@@ -127,7 +128,7 @@ def trial_meta(protocol: Protocol, spec: TrialSpec, params: dict[str, Any], draw
                     "solver_iterations": protocol.physics.solver_iterations,
                     "gravity_m_s2": protocol.physics.gravity_m_s2},
         "criterion": protocol.criterion, "n_ticks": tick + 1, "sim_time_s": tick * dt,
-        **provenance(),
+        **calibration, **provenance(),
     }
 
 

@@ -15,10 +15,9 @@ from collections.abc import Iterable
 
 import pandas as pd
 
+from scooplab.report.calibration import WITHIN_PP
 from scooplab.study.reference import row_key
 from scooplab.study.spec import Reference
-
-WITHIN_PP = 15.0  # "matches the paper": |simulated - reference| success rate within 15 percentage points
 
 
 def g_statistic(s1: int, n1: int, s2: int, n2: int) -> float:

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from scooplab.report.compare import CONDITION_KEYS, paper_conditions, plain_key, table1_conditions
+from scooplab.report.calibration import paper_rows
+from scooplab.report.compare import CONDITION_KEYS, plain_key, table1_conditions
 
 
 class ReferenceError(Exception):
@@ -39,10 +40,8 @@ def rows_of_trials(paper: str, trials: pd.DataFrame) -> list[dict]:
 
 def reference_rows(paper: str, source: str) -> list[dict]:
     """The reference table: source "paper" (its Table I) or a run directory's outcomes."""
-    cols = key_columns(paper)
     if source == "paper":
-        return [{**dict(zip(cols, key, strict=True)), "successes": s, "n": n}
-                for key, (s, n) in paper_conditions(paper).items()]
+        return paper_rows(paper)
     from scooplab.report.index import load_index
 
     run = Path(source)

@@ -89,7 +89,9 @@ class Reference:
     fit: tuple[dict[str, Any], ...]  # filters over the reference table's key columns
 
     def is_fit(self, row: dict[str, Any]) -> bool:
-        return any(all(Selection(f).accepts(k, row.get(k)) for k in f) for f in self.fit)
+        from scooplab.report.calibration import is_fit
+
+        return is_fit(self.fit, row)
 
 
 @dataclass(frozen=True)
@@ -356,7 +358,8 @@ class _StudyValidator(_Validator):
         return Closing(reps, dict(baseline), seed)
 
     def reference(self, tab: dict, protocol: Protocol) -> Reference:
-        from scooplab.study.reference import ReferenceError, key_columns, reference_rows
+        from scooplab.report.calibration import fit_problem
+        from scooplab.study.reference import ReferenceError, reference_rows
 
         self.known_keys(tab, "reference", ("source", "fit"))
         if protocol.paper not in ("A", "B"):
@@ -371,24 +374,11 @@ class _StudyValidator(_Validator):
             rows = reference_rows(protocol.paper, source)
         except ReferenceError as e:
             self.fail("reference.source", str(e), "reference")
-        cols = key_columns(protocol.paper)
         fit = tab.get("fit")
-        if not isinstance(fit, list) or not fit or not all(isinstance(f, dict) and f for f in fit):
-            self.fail("reference.fit", f"expected a list of row filters, e.g. [{{ {cols[0]} = ... }}]: the rows "
-                      "fitted (every other row is held out)", "reference")
-        for f in fit:
-            for k in f:
-                if k not in cols:
-                    self.fail("reference.fit", f"unknown row key {_show(k)}; expected one of {', '.join(cols)}",
-                              "reference")
-            matched = [r for r in rows if all(Selection(f).accepts(k, r.get(k)) for k in f)]
-            if not matched:
-                self.fail("reference.fit", f"the filter {_show(f)} matches no row of the reference table",
-                          "reference")
+        problem = fit_problem(protocol.paper, fit, rows)
+        if problem:
+            self.fail("reference.fit", problem, "reference")
         ref = Reference(source, tuple(dict(f) for f in fit))
-        if all(ref.is_fit(r) for r in rows):
-            self.fail("reference.fit", "every reference row is fitted: leave some rows out, they are the test",
-                      "reference")
         return ref
 
 

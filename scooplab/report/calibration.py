@@ -1,0 +1,126 @@
+"""A run's calibration, from its logs: which Table I cells were fitted, and how the others compare with the paper.
+
+A protocol's ``[calibration]`` table (`scooplab.protocol.Calibration`) names the study that fitted some assumed
+constants, the Table I rows it was fitted on (``fit``: filters over the paper's condition keys,
+`scooplab.report.compare.CONDITION_KEYS`) and the values. Each trial logs it (metadata ``calibration``; the
+index column holds it as JSON). A cell is a Table I success rate: paper B's rows hold two (the predictive
+control at its delay, and the reactive group, counted once across its three delay rows), 84 in all.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import pandas as pd
+
+from .compare import CONDITION_KEYS, paper_conditions, plain_key, table1_conditions
+
+__all__ = ["WITHIN_PP", "cells", "fit_problem", "is_fit", "run_calibration", "summary_line"]
+
+WITHIN_PP = 15.0  # "matches the paper": |simulated - paper| success rate within 15 percentage points
+
+
+def is_fit(fit: Iterable[Mapping[str, Any]], row: Mapping[str, Any]) -> bool:
+    """Whether a Table I row (its condition keys) matches any of the filters (every key of one filter)."""
+    from scooplab.derived import Selection
+
+    return any(all(Selection(f).accepts(k, row.get(k)) for k in f) for f in fit)
+
+
+def fit_problem(paper: str, fit: Any, rows: Sequence[Mapping[str, Any]]) -> str | None:
+    """None when `fit` is a usable list of row filters over `rows` (the reference table), else what is wrong:
+    not a list of non-empty tables, an unknown key, a filter matching no row, or every row fitted."""
+    from scooplab.protocol import _show as show
+
+    cols = CONDITION_KEYS[paper]
+    if not isinstance(fit, list) or not fit or not all(isinstance(f, dict) and f for f in fit):
+        return (f"expected a list of row filters, e.g. [{{ {cols[0]} = ... }}]: the rows fitted (every other row "
+                "is held out)")
+    for f in fit:
+        for k in f:
+            if k not in cols:
+                return f"unknown row key {show(k)}; expected one of {', '.join(cols)}"
+        if not any(is_fit([f], r) for r in rows):
+            return f"the filter {show(f)} matches no row of the reference table"
+    if all(is_fit(fit, r) for r in rows):
+        return "every reference row is fitted: leave some rows out, they are the test"
+    return None
+
+
+def paper_rows(paper: str) -> list[dict[str, Any]]:
+    """The paper's Table I cells as rows: the condition keys, then ``successes`` and ``n``."""
+    cols = CONDITION_KEYS[paper]
+    return [{**dict(zip(cols, key, strict=True)), "successes": s, "n": n}
+            for key, (s, n) in paper_conditions(paper).items()]
+
+
+def _filter_text(f: Mapping[str, Any]) -> str:
+    text = "{ " + ", ".join(f"{k} = {json.dumps(v)}" for k, v in f.items()) + " }"
+    return text if len(text) <= 120 else text[:120] + "..."
+
+
+def run_calibration(trials: pd.DataFrame) -> tuple[dict | None, str]:
+    """(the run's calibration record or None, a problem): the problem is "" when every trial logged the same
+    record or none did, else one line (a run mixing calibrations has no single held-out set)."""
+    if trials.empty or "calibration" not in trials.columns:
+        return None, ""
+    col = trials["calibration"]
+    texts = set(col.dropna())
+    if not texts:
+        return None, ""
+    if len(texts) > 1 or col.isna().any():
+        return None, "the run's trials carry different calibrations (or some none): no held-out figure"
+    try:
+        rec = json.loads(next(iter(texts)))
+    except ValueError:
+        return None, "the trials' calibration record is not readable"
+    if not isinstance(rec, dict) or not isinstance(rec.get("fit"), list):
+        return None, "the trials' calibration record is not readable"
+    return rec, ""
+
+
+def cells(paper: str, trials: pd.DataFrame, fit: Sequence[Mapping[str, Any]] | None) -> pd.DataFrame:
+    """Every paper cell the run has trials in: condition keys, ``sim_successes``, ``sim_n``, ``paper_successes``,
+    ``paper_n``, ``diff_pp`` (simulated minus paper rate), ``within`` (|diff| <= WITHIN_PP) and ``fit`` (True
+    for a fitted cell; all False without a calibration)."""
+    cols = CONDITION_KEYS[paper]
+    ref = paper_conditions(paper)
+    rows = []
+    for r in table1_conditions(paper, trials).to_dict("records"):
+        key = plain_key(r[c] for c in cols)
+        if key not in ref or not r["n"]:
+            continue
+        ps, pn = ref[key]
+        diff = 100.0 * r["successes"] / r["n"] - 100.0 * ps / pn
+        row = dict(zip(cols, key, strict=True))
+        rows.append({**row, "sim_successes": int(r["successes"]), "sim_n": int(r["n"]), "paper_successes": ps,
+                     "paper_n": pn, "diff_pp": diff, "within": abs(diff) <= WITHIN_PP,
+                     "fit": bool(fit) and is_fit(fit, row)})
+    return pd.DataFrame(rows, columns=[*cols, "sim_successes", "sim_n", "paper_successes", "paper_n", "diff_pp",
+                                       "within", "fit"])
+
+
+def _count(part: pd.DataFrame) -> str:
+    n, k = len(part), int(part["within"].sum())
+    return f"{k} of {n} ({100.0 * k / n:.0f} %)" if n else "0 of 0"
+
+
+def summary_line(paper: str, trials: pd.DataFrame) -> str:
+    """One line for a report's notes: the calibration (study, fit rows, values) and how many held-out and fit
+    cells are within WITHIN_PP of the paper; or, without one, how many cells are."""
+    rec, problem = run_calibration(trials)
+    if problem:
+        return f"Calibration: {problem}."
+    table = cells(paper, trials, rec["fit"] if rec else None)
+    if rec is None:
+        return (f"Uncalibrated (no [calibration] in the run's protocol): {_count(table)} cells within "
+                f"{WITHIN_PP:g} percentage points of the paper.")
+    values = ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
+                       for k, v in (rec.get("values") or {}).items())
+    fit = "; ".join(_filter_text(f) for f in rec["fit"])
+    held, fitted = table[~table["fit"]], table[table["fit"]]
+    return (f"Calibrated by study {rec.get('study', '?')} ({values}) on the fit rows {fit}; every other cell is "
+            f"held out. Within {WITHIN_PP:g} percentage points of the paper: held out {_count(held)}, "
+            f"fit {_count(fitted)}.")
