@@ -157,3 +157,25 @@ def test_the_calibration_fit_rows_are_table1s_own_trials():
     assert len(cells) == 27 == len(ref[ref.delay_ms == 0]) + len(ref[ref.offset_mm >= 57].drop_duplicates(
         ["offset_mm", "speed_m_s"]))
     assert {c[0] for c in cells if c[3] < 57} == {"predictive"}
+
+
+@pytest.mark.parametrize("name", ["table1", "fig3", "quick"])
+def test_the_calibrated_protocols_are_the_uncalibrated_ones_plus_their_calibration(name):
+    """table1-uncalibrated.toml is table1.toml without [calibration] (same trials, seeds and everything else);
+    fig3 and quick carry table1's calibration, so the three run one model."""
+    from scooplab.cli import embedded_protocol
+    from scooplab.protocol import load
+
+    plain = load(embedded_protocol("tactile/table1-uncalibrated.toml"))
+    cal = load(embedded_protocol(f"tactile/{name}.toml"))
+    full = load(embedded_protocol("tactile/table1.toml"))
+    assert plain.calibration is None
+    assert (cal.calibration is None) == (full.calibration is None) and cal.calibration == full.calibration
+    if name == "table1":
+        assert [(s.trial_id, s.seed) for s in cal.trials(reps=1)] == [(s.trial_id, s.seed) for s in plain.trials(reps=1)]
+        assert (cal.physics, cal.noise, cal.defaults, cal.criterion, cal.outcome, cal.seed, cal.conditions) == \
+            (plain.physics, plain.noise, plain.defaults, plain.criterion, plain.outcome, plain.seed,
+             plain.conditions)
+    if cal.calibration is not None:
+        fitted = cal.calibration.values
+        assert all(s.params[k] == v for s in cal.trials(reps=1)[:5] for k, v in fitted.items())
