@@ -439,9 +439,11 @@ def replay(trial, resim, rrd, figure, salvage_to):
 
 
 from scooplab.study.commands import calibrate, tune  # noqa: E402  (they use this module's helpers)
+from scooplab.testing_command import test  # noqa: E402
 
 main.add_command(tune)
 main.add_command(calibrate)
+main.add_command(test)
 
 
 if __name__ == "__main__":

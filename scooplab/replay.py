@@ -54,22 +54,31 @@ def rejudge(log: TrialLog) -> Verdict:
     return Verdict("rejudge", False, f"logged {logged}, re-judged {verdict}")
 
 
-def replay_controller(log: TrialLog) -> Verdict:
+def replay_controller(log: TrialLog, overrides: dict | None = None, atol: float = 0.0) -> Verdict:
+    """A fresh controller (the trial's parameters, then `overrides`) fed the logged observations gives the logged
+    commands: bit for bit, or within `atol` (absolute, in each field's unit). On a mismatch the detail names the
+    first tick, its time, the field, both values and the replayed controller's phase there."""
     meta = log.meta
     cmd = log.channels.get("cmd")
     if cmd is None or len(cmd) == 0:  # an error trial may have none (it failed before its first tick)
         return Verdict("controller", meta["outcome"] == "error", "no commands logged")
-    ctrl = controllers.make(meta["controller"], meta["params"])
+    ctrl = controllers.make(meta["controller"], {**meta["params"], **(overrides or {})})
     out = np.empty_like(cmd.values)
+    phases = []
     for i, obs in enumerate(_rows(log, "obs")[: len(cmd)]):
         out[i] = list(ctrl.step(obs).values())
-    same = np.array_equal(out, cmd.values, equal_nan=True)
-    if same:
-        return Verdict("controller", True, f"{len(cmd)} commands reproduced bit for bit")
-    bad = np.argwhere(~((out == cmd.values) | (np.isnan(out) & np.isnan(cmd.values))))
+        phases.append(getattr(ctrl, "phase", None))
+    both_nan = np.isnan(out) & np.isnan(cmd.values)
+    same = (out == cmd.values) if atol <= 0 else np.abs(out - cmd.values) <= atol
+    bad = np.argwhere(~(same | both_nan))
+    how = "bit for bit" if atol <= 0 else f"within {atol:g}"
+    if not len(bad):
+        return Verdict("controller", True, f"{len(cmd)} commands reproduced {how}")
     i, j = bad[0]
-    return Verdict("controller", False, f"{len(bad)} values differ; first at tick {cmd.tick[i]} field "
-                   f"{cmd.fields[j]}: logged {cmd.values[i, j]!r}, replayed {out[i, j]!r}")
+    phase = phases[i].name.lower() if hasattr(phases[i], "name") else "?"
+    return Verdict("controller", False, f"{len(bad)} values differ ({how}); first at tick {cmd.tick[i]} "
+                   f"(t = {cmd.time_s[i]:.4f} s, phase {phase}) field {cmd.fields[j]}: logged "
+                   f"{float(cmd.values[i, j])!r}, replayed {float(out[i, j])!r}")
 
 
 def resimulate(log: TrialLog) -> tuple[Verdict, TrialLog | None]:
@@ -111,6 +120,15 @@ REQUIRED_META = ("trial_id", "controller", "params", "outcome", "reason", "crite
 
 def replay(path: str | Path, resim: bool = False) -> list[Verdict]:
     """All checks on one trial file. Raises LogError for an unreadable file or one that is not a trial log."""
+    log = read_checked(path)
+    verdicts = [rejudge(log), replay_controller(log)]
+    if resim:
+        verdicts.append(resimulate(log)[0])
+    return verdicts
+
+
+def read_checked(path: str | Path) -> TrialLog:
+    """The trial log at `path`, checked to be a finished scooplab trial. Raises LogError (one line) if not."""
     log = read_trial(path)
     if "salvaged" in log.meta:  # scooplab.log.salvage: a damaged trial's remains, never a finished trial
         info = log.meta["salvaged"] if isinstance(log.meta["salvaged"], dict) else {}
@@ -123,7 +141,4 @@ def replay(path: str | Path, resim: bool = False) -> list[Verdict]:
         raise LogError(path, "not a scooplab trial log: unknown criterion or malformed params")
     if log.meta["outcome"] != "error" and ("truth" not in log.channels or "cmd" not in log.channels):
         raise LogError(path, "not a scooplab trial log: no truth or cmd channel")
-    verdicts = [rejudge(log), replay_controller(log)]
-    if resim:
-        verdicts.append(resimulate(log)[0])
-    return verdicts
+    return log

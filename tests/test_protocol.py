@@ -172,7 +172,8 @@ def test_the_calibrated_protocols_are_the_uncalibrated_ones_plus_their_calibrati
     assert plain.calibration is None
     assert (cal.calibration is None) == (full.calibration is None) and cal.calibration == full.calibration
     if name == "table1":
-        assert [(s.trial_id, s.seed) for s in cal.trials(reps=1)] == [(s.trial_id, s.seed) for s in plain.trials(reps=1)]
+        ids = [(s.trial_id, s.seed) for s in cal.trials(reps=1)]
+        assert ids == [(s.trial_id, s.seed) for s in plain.trials(reps=1)]
         assert (cal.physics, cal.noise, cal.defaults, cal.criterion, cal.outcome, cal.seed, cal.conditions) == \
             (plain.physics, plain.noise, plain.defaults, plain.criterion, plain.outcome, plain.seed,
              plain.conditions)

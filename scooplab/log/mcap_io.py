@@ -151,23 +151,28 @@ def channel_frames(path: Path | str) -> dict[str, Any]:
     Raises:
         LogError: as `read_trial`.
     """
-    import pandas as pd  # heavy import, only needed here
-
     log = read_trial(path)
     with _reading(path):
-        frames: dict[str, Any] = {}
-        for name, ch in log.channels.items():
-            df = pd.DataFrame(ch.values, columns=list(ch.fields))
-            # allow_duplicates: a field may itself be called "tick" or "time_s"; keep both.
-            df.insert(0, TIME_FIELD, ch.time_s, allow_duplicates=True)
-            df.insert(0, "tick", ch.tick, allow_duplicates=True)
-            frames[name] = df
-        frames["events"] = pd.DataFrame(
-            {
-                "tick": np.array([e.tick for e in log.events], dtype=np.int64),
-                "time_s": np.array([e.time_s for e in log.events], dtype=np.float64),
-                "kind": [e.kind for e in log.events],
-                "detail": [e.detail for e in log.events],
-            }
-        )
-        return frames
+        return frames_of(log)
+
+
+def frames_of(log: TrialLog) -> dict[str, Any]:
+    """A read trial's channels and events as DataFrames, laid out as `channel_frames` returns them."""
+    import pandas as pd  # heavy import, only needed here
+
+    frames: dict[str, Any] = {}
+    for name, ch in log.channels.items():
+        df = pd.DataFrame(ch.values, columns=list(ch.fields))
+        # allow_duplicates: a field may itself be called "tick" or "time_s"; keep both.
+        df.insert(0, TIME_FIELD, ch.time_s, allow_duplicates=True)
+        df.insert(0, "tick", ch.tick, allow_duplicates=True)
+        frames[name] = df
+    frames["events"] = pd.DataFrame(
+        {
+            "tick": np.array([e.tick for e in log.events], dtype=np.int64),
+            "time_s": np.array([e.time_s for e in log.events], dtype=np.float64),
+            "kind": [e.kind for e in log.events],
+            "detail": [e.detail for e in log.events],
+        }
+    )
+    return frames
