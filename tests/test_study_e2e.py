@@ -38,6 +38,9 @@ def test_the_small_calibration_end_to_end(tmp_path):
     assert best.is_file() and "valid" in _ok("validate", best)
     best_value = min(complete, key=lambda t: t.value).params["joint_speed_rad_s"]
     assert f"joint_speed_rad_s = {best_value!r}" in best.read_text()
+    cal = loads(best.read_bytes(), best).calibration  # the best values as the protocol's [calibration]
+    assert cal.study == "tactile-calibrate-small" and cal.values == {"joint_speed_rad_s": best_value}
+    assert cal.fit and all("joint_speed_rad_s" not in c.values for c in loads(best.read_bytes(), best).conditions)
 
     names = None
     for t in complete:

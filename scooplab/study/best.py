@@ -2,8 +2,11 @@
 
 The selected condition blocks get the best values set in the block (with a split, one block per group, each
 with its own group's values); the base's other blocks are kept unchanged, with the protocol's own
-repetitions. Combinations of a block that the selection left out are not in the file (its header says so).
-That full run, not the study's evaluations, is what a claim about held-out rows rests on.
+repetitions. A calibration against the paper without a split writes its values as the protocol's
+[calibration] table instead (study, fit rows, values: `scooplab.protocol.Calibration`), which each trial logs
+and the report reads to mark fit and held-out rows; the same table pasted into a protocol of the full Table I
+runs the calibrated model there. Combinations of a block that the selection left out are not in the file (its
+header says so). That full run, not the study's evaluations, is what a claim about held-out rows rests on.
 """
 
 from __future__ import annotations
@@ -21,6 +24,22 @@ def best_text(spec: StudySpec, best: dict[Any, dict], header: list[str]) -> str:
     base = spec.protocol
     doc = parse(base)
     defaults = doc["defaults"]
+    as_table = _as_calibration(spec)
+    if as_table:
+        import tomlkit
+
+        (values,) = best.values()
+        table = tomlkit.table()
+        table["study"] = spec.name
+        fit = tomlkit.array()
+        for f in spec.reference.fit:  # inline, as a person writes them
+            row = tomlkit.inline_table()
+            row.update(f)
+            fit.append(row)
+        table["fit"] = fit
+        table["values"] = dict(values)
+        doc["calibration"] = table
+        best = {None: {}}
     blocks, dropped = [], 0
     for block in doc["conditions"]:
         narrowed = []
@@ -46,6 +65,11 @@ def best_text(spec: StudySpec, best: dict[Any, dict], header: list[str]) -> str:
     if dropped:
         lines.append(f"{dropped} combination(s) of the selected blocks that the study did not select are left out")
     return render(base, doc, blocks, f"{spec.name}-best"[:80], lines)
+
+
+def _as_calibration(spec: StudySpec) -> bool:
+    return (spec.kind == "calibrate" and spec.split is None and spec.reference is not None
+            and spec.reference.source == "paper" and "calibration" not in parse(spec.protocol))
 
 
 def _size(block: dict) -> int:
