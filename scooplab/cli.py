@@ -205,23 +205,31 @@ def hw():
 @click.option("--world", is_flag=True,
               help="Back the two boards with paper A's PyBullet hand and object, and serve the arm and the "
                    "scene's ground truth on one more pty (printed last).")
-def emulate(boards, fw, world):
+@click.option("--no-stdin-watch", is_flag=True,
+              help="Do not stop at the end of stdin; serve until SIGINT/SIGTERM (from a script, nohup, a service).")
+def emulate(boards, fw, world, no_stdin_watch):
     """Serve emulated ODrive boards (ASCII protocol) on pseudo-terminals until stopped.
 
     Prints each board's device path, one per line, then serves (each axis: the simulation's ODrive 0.5
     model on a free rotor, or with --world the motors of the simulated hand) until Ctrl-C, SIGTERM or the
-    end of stdin.
+    end of stdin (so a parent holding its stdin takes it along when it dies; a terminal's is not watched).
+    A stdin at its end from the start (a script's, nohup's, a service's) stops it at once, with a message:
+    there, use --no-stdin-watch.
 
     \b
     Example:
       scooplab hw emulate --boards 2
       scooplab hw emulate --world        # L board, R board, then the world link
+      nohup scooplab hw emulate --no-stdin-watch > ptys.txt &    # until kill -TERM
     """
     from scooplab.hw.emulator import serve
 
     if world and boards != 2:
         _fail("--world: the hand has two boards (--boards 2)")
-    serve(boards, tuple(int(x) for x in fw.split(".")), world=world)
+    why = serve(boards, tuple(int(x) for x in fw.split(".")), world=world, watch_stdin=not no_stdin_watch)
+    if why is not None:
+        click.echo(f"scooplab hw emulate: stopped because {why}; to serve until SIGINT/SIGTERM instead (a script, "
+                   "nohup, a service), add --no-stdin-watch", err=True)
 
 
 @hw.command()
@@ -440,10 +448,12 @@ def replay(trial, resim, rrd, figure, salvage_to):
 
 from scooplab.study.commands import calibrate, tune  # noqa: E402  (they use this module's helpers)
 from scooplab.testing_command import test  # noqa: E402
+from scooplab.view import view  # noqa: E402
 
 main.add_command(tune)
 main.add_command(calibrate)
 main.add_command(test)
+main.add_command(view)
 
 
 if __name__ == "__main__":

@@ -298,10 +298,16 @@ class OdriveEmulator:
 
 
 def serve(n_boards: int = 2, fw_version: tuple[int, int, int] = (0, 5, 1), out=None, world: bool = False,
-          world_dt_s: float | None = None) -> None:
+          world_dt_s: float | None = None, watch_stdin: bool = True) -> str | None:
     """`scooplab hw emulate`: start the boards, print each device path on its own line (flushed) before
-    anything else (with ``world``: the world link's path last), then serve until SIGTERM / SIGINT or until
-    stdin closes (a parent that dies takes the emulator with it)."""
+    anything else (with ``world``: the world link's path last), then serve until SIGTERM / SIGINT or, with
+    ``watch_stdin``, until stdin ends (a parent that dies takes the emulator with it; a stdin that is a
+    terminal is not watched).
+
+    Returns:
+        None when a signal stopped it, else why stdin stopped it (one phrase): a caller started from a script,
+        ``nohup`` or a service, whose stdin is at its end from the start, should say so.
+    """
     import signal
     import sys
 
@@ -317,20 +323,28 @@ def serve(n_boards: int = 2, fw_version: tuple[int, int, int] = (0, 5, 1), out=N
         # the physics thread and the link threads share this interpreter: a thread woken by a line gets the GIL
         # within 0.2 ms, not Python's default 5 ms
         sys.setswitchinterval(2e-4)
+    stdin_ended: list[str] = []
     with OdriveEmulator(n_boards=n_boards, fw_version=fw_version, world=scene) as emu:
         emu.report_errors = True
         for path in emu.paths + ([emu.world_path] if world else []):
             print(path, file=out, flush=True)
 
-        def watch_stdin() -> None:
+        def watch() -> None:
             try:
                 while sys.stdin.read(1):
                     pass
-            except (OSError, ValueError):
-                pass
+                why = "its standard input reached end of file"
+            except (OSError, ValueError) as e:  # nohup's stdin is unreadable; a closed stdin raises ValueError
+                why = f"its standard input cannot be read ({getattr(e, 'strerror', None) or e})"
+            stdin_ended.append(why)
             stop.set()
 
-        if not sys.stdin.isatty():
-            threading.Thread(target=watch_stdin, daemon=True).start()
+        if watch_stdin:
+            if sys.stdin is None:  # no file descriptor 0 at all
+                stdin_ended.append("it has no standard input")
+                stop.set()
+            elif not sys.stdin.isatty():
+                threading.Thread(target=watch, daemon=True).start()
         while not stop.wait(0.2):
             pass
+    return stdin_ended[0] if stdin_ended else None
