@@ -208,7 +208,7 @@ def test_blueprint_views(written: tuple[Path, int, TrialLog]) -> None:
             ("3D", "world", "scene"),
             ("TimeSeries", "plots/obs/ball", "ball"),
             ("TimeSeries", "plots/obs/ball.v", "ball.v"),
-            ("TimeSeries", "plots", "gripper + cmd/gripper"),
+            ("TimeSeries", "plots", "gripper"),
             ("TimeSeries", "plots/cmd/u0", "u0"),
             ("TimeSeries", "plots/cmd/u1", "u1"),
             ("TextLog", "events", "events"),
@@ -306,7 +306,7 @@ def test_events_and_meta(written: tuple[Path, int, TrialLog]) -> None:
     events = by_entity["events"]
     assert temporal_rows(events) == 3
     texts = [t for c in events for t in c.to_record_batch().column("TextLog:text").flatten().to_pylist()]
-    assert texts[0].startswith("phase") and '"name":"approach"' in texts[0]
+    assert texts[0].startswith("phase") and 'name=approach' in texts[0]
     assert texts[2] == "outcome"
     np.testing.assert_array_equal(column(events, "tick"), [0, 500, 800])
 
@@ -460,7 +460,7 @@ def test_field_groups_follow_the_name_structure() -> None:
         "vel": ["L0.vel", "L1.vel"],
         "arm.v": ["arm.vx"],
         "arm": ["arm.acc"],
-        "obj_": ["obj_table", "obj_force"],
+        "obj_*": ["obj_table", "obj_force"],
         "broken": ["broken"],
         "ball_est": ["ball_est.x"],
         "index": ["index.max"],  # "max" is not a component (at most one letter before the axis)
@@ -560,7 +560,7 @@ DDH_PLOTS = {
     "plots/truth/obj": ["obj.x", "obj.y", "obj.z"],
     "plots/truth/obj.q": ["obj.qx", "obj.qy", "obj.qz", "obj.qw"],
     "plots/truth/obj.v": ["obj.vx", "obj.vy", "obj.vz"],
-    "plots/truth/obj_": ["obj_table", "obj_finger", "obj_thumb", "obj_between", "obj_pinched", "obj_force"],
+    "plots/truth/obj_\\*": ["obj_table", "obj_finger", "obj_thumb", "obj_between", "obj_pinched", "obj_force"],
     "plots/truth/broken": ["broken"],
     "plots/truth/tipL": ["tipL.x", "tipL.z"],
     "plots/truth/tipR": ["tipR.x", "tipR.z"],
@@ -669,7 +669,7 @@ def test_ddh_plots(ddh_trial: tuple[Path, TrialLog]) -> None:
     )
     # the contact flags show the scoop: the stone lies on the table (from the first physics step on), and
     # when it is held at the end it is off the table, pinched, and higher up
-    flags = column(by_entity["plots/truth/obj_"], "Scalars:scalars").reshape(-1, 6)
+    flags = column(by_entity["plots/truth/obj_\\*"], "Scalars:scalars").reshape(-1, 6)
     assert flags[1:10, 0].min() == 1.0
     if log.meta["outcome"] == "success":
         assert flags[-1, 0] == 0.0 and flags[-1, 4] == 1.0
@@ -681,7 +681,7 @@ def test_ddh_blueprint(ddh_trial: tuple[Path, TrialLog]) -> None:
     views, containers = blueprint_views(ddh_trial[0])
     series = {v[1]: v for v in views.values() if v[0] == "TimeSeries"}
     (paired,) = [v for v in views.values() if v[1] == "plots"]
-    assert paired[2] == "pos + cmd/input_pos"
+    assert paired[2] == "pos"
     assert paired[3] == ("/plots/obs/pos", "/plots/cmd/input_pos")
     assert set(series) == (set(DDH_PLOTS) - {"plots/obs/pos", "plots/cmd/input_pos"}) | {"plots"}
     assert {(v[0], v[1]) for v in views.values() if v[0] != "TimeSeries"} == {
@@ -701,6 +701,6 @@ def test_ddh_rrd_from_the_mcap_is_the_same(ddh_files: tuple[Path, TrialLog, Path
     second, _ = read_rrd(again)
     assert set(first) == set(second)
     assert series_names(first) == series_names(second)
-    for entity in ("world/boxes", "world/cylinders", "plots/obs/pos", "plots/truth/obj_", "events"):
+    for entity in ("world/boxes", "world/cylinders", "plots/obs/pos", "plots/truth/obj_\\*", "events"):
         assert temporal_rows(first[entity]) == temporal_rows(second[entity]) > 0
     assert blueprint_views(path)[1].keys() == blueprint_views(again)[1].keys()

@@ -19,18 +19,19 @@ Layout of the recording (entity paths):
   - other record fields by record (``gripper.width`` -> ``gripper``), except when several records carry the
     same set of them (one record per axis, finger, ...): then by quantity across the records,
     ``L0.pos .. R1.pos`` -> ``pos``, ``L0.pos_gain .. R1.pos_gain`` -> ``pos_gain``;
-  - plain fields sharing a first word: ``obj_table``, ``obj_force`` -> ``obj_``; other plain fields alone.
+  - plain fields sharing a first word: ``obj_table``, ``obj_force`` -> ``obj_*``; other plain fields alone.
 
   A field equal to the channel's own time (e.g. a plant's ``t``) is not plotted: it is the ``sim_time``
   timeline.
-* ``events`` - one `TextLog` row per `Event` (``kind`` plus compact JSON of ``detail``).
+* ``events`` - one `TextLog` row per `Event`: ``kind  key=value, ...`` (`_event_text`).
 * ``meta`` - static markdown `TextDocument`: trial id, outcome, reason, params, then the rest of meta.
 
 Timelines: ``sim_time`` (a duration, seconds since trial start) and ``tick`` (sequence of control ticks).
 
-A default blueprint is embedded: the 3D view of ``world`` beside one tab per plotted channel, each a grid
-of time-series views, one per field group (a view has one y axis, so positions, gains and forces each get
-their own); the events log and the meta document. A group of set points (fields named like fields of
+A default blueprint is embedded (`scooplab.log.rerun_layout`: the eye, colours, legends): the 3D view of
+``world``, framed on the whole scene, beside one tab per plotted channel, each a grid of time-series views,
+one per field group (a view has one y axis, so positions, gains and forces each get their own); below them
+the events log (time and text) and the meta document. A group of set points (fields named like fields of
 another group with a set-point affix, `_SETPOINT_PREFIXES` / `_SETPOINT_SUFFIXES`: ``L0.input_pos`` sets
 ``L0.pos``, ``lift_z_target`` sets ``lift_z``) is drawn in the view of the group it sets, in whatever
 channel that is, not on its own. The blueprint is built from whatever channels the log has; nothing here
@@ -59,6 +60,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 import rerun_bindings
 
+from scooplab.log import rerun_layout as layout
 from scooplab.log.trial_log import Body, Channel, Event, TrialLog
 
 __all__ = ["POSE_CHANNEL", "downsample_indices", "write_rrd"]
@@ -130,7 +132,8 @@ def write_rrd(path: Path | str, log: TrialLog, *, max_rate_hz: float = 100.0) ->
         # log_time is wall-clock time of the logging call: meaningless for an offline conversion.
         rec.set_log_time_enabled(False)
         # The default blueprint goes into the same file; the sink must be set before any data is logged.
-        _save_with_blueprint(rec, tmp, _blueprint(with_scene, plots))
+        eye = layout.eye(log.geometry, pose_channel) if pose_channel is not None else None
+        _save_with_blueprint(rec, tmp, _blueprint(with_scene, plots, plot_channels, eye))
         rec.send_recording_name(trial_id)
 
         if pose_channel is not None:
@@ -285,7 +288,7 @@ def _field_groups(fields: Sequence[str]) -> dict[str, list[int]]:
     stem v of record ``ball``; ``L0.pos`` the quantity ``pos`` of record ``L0``, plotted across records
     (``pos``) when another record has the same quantities (``L1.pos``, ``L1.vel`` beside ``L0.pos``,
     ``L0.vel``), else with its record (``gripper.width`` -> ``gripper``); ``obj_force`` a plain field of the
-    family ``obj_`` when another plain field starts with ``obj_``.
+    family ``obj_*`` when another plain field starts with ``obj_``.
     """
     kinds: list[tuple[str, str, str]] = []  # (kind, head, tail) per field
     quantities: dict[str, set[str]] = {}  # record -> its non-component fields
@@ -311,7 +314,7 @@ def _field_groups(fields: Sequence[str]) -> dict[str, list[int]]:
         if kind == "indexed":
             group = head
         elif kind == "plain":
-            group = f"{head}_" if head and words[head] > 1 else tail
+            group = f"{head}_*" if head and words[head] > 1 else tail
         elif (m := _COMPONENT.fullmatch(tail)) is not None:
             stem = m.group("stem").rstrip("_")
             group = f"{head}.{stem}" if stem else head
@@ -388,7 +391,7 @@ def _send_channel(rec: rr.RecordingStream, ch: Channel, plots: Sequence[_Plot], 
     indexes = _indexes(ch, idx)
     values = ch.values[idx]
     for plot in plots:
-        rec.log(plot.entity, rr.SeriesLines(names=plot.fields), static=True)
+        rec.log(plot.entity, _series_lines(plot), static=True)
         block = np.ascontiguousarray(values[:, plot.columns], dtype=np.float64)
         rec.send_columns(plot.entity, indexes=indexes, columns=rr.Scalars.columns(scalars=block))
 
@@ -463,13 +466,23 @@ def _send_events(rec: rr.RecordingStream, events: Sequence[Event]) -> None:
 
 
 def _event_text(event: Event) -> str:
-    """``kind`` followed by the detail as compact JSON, shortened if very long."""
+    """``kind  key=value, key=value``: numbers to 4 significant digits, other values as compact JSON; shortened
+    if very long (the full detail is in the MCAP)."""
     if not event.detail:
         return event.kind
-    detail = json.dumps(event.detail, separators=(",", ":"), default=str)
+    parts = []
+    for k, v in event.detail.items():
+        if isinstance(v, float):
+            shown = f"{v:.4g}"
+        elif isinstance(v, str):
+            shown = v
+        else:
+            shown = json.dumps(v, separators=(",", ":"), default=str)
+        parts.append(f"{k}={shown}")
+    detail = ", ".join(parts)
     if len(detail) > _MAX_DETAIL_CHARS:
         detail = detail[: _MAX_DETAIL_CHARS - 1] + "…"
-    return f"{event.kind} {detail}"
+    return f"{event.kind}  {detail}"
 
 
 def _meta_markdown(meta: dict[str, Any]) -> str:
@@ -499,42 +512,75 @@ def _md_cell(value: Any) -> str:
     return _md_inline(value).replace("|", "\\|").replace("\n", " ")
 
 
-def _blueprint(with_scene: bool, plots: Sequence[_Plot]) -> rrb.Blueprint:
-    """The default layout: 3D scene | a tab per channel, a grid of one time series per group | events, meta."""
+def _series_lines(plot: _Plot) -> rr.SeriesLines:
+    """Names and colours of a group's series: a hue each in its view; a set point its measured field's, lighter."""
+    if plot.setpoint_of is None:
+        return rr.SeriesLines(names=plot.fields, colors=layout.series_colors(len(plot.fields)))
+    target = plot.setpoint_of
+    shades = layout.series_colors(len(target.fields), lighter=True)
+    index = {f: i for i, f in enumerate(target.fields)}
+    colors = [shades[index.get(_setpoint_of(f) or "", 0)] for f in plot.fields]
+    return rr.SeriesLines(names=plot.fields, colors=colors, widths=[1.0] * len(plot.fields))
+
+
+_EVENT_COLUMNS = rrb.TextLogColumns(
+    timeline_columns=[rrb.components.TimelineColumn(_TIME), rrb.components.TimelineColumn(_TICK, visible=False)],
+    text_log_columns=[rrb.components.TextLogColumn("Body"), rrb.components.TextLogColumn("EntityPath", visible=False),
+                      rrb.components.TextLogColumn("LogLevel", visible=False)],
+)
+
+
+def _blueprint(with_scene: bool, plots: Sequence[_Plot], channels: dict[str, Channel],
+               eye: tuple[np.ndarray, np.ndarray] | None = None) -> rrb.Blueprint:
+    """The default layout: 3D scene | a tab per channel, a grid of one time series per group; below them the
+    events (time and text, the full width they need) | meta."""
     tabs = []
     for channel in dict.fromkeys(p.channel for p in plots):
-        views = [_plot_view(p) for p in plots if p.channel == channel and p.setpoint_of is None]
+        views = [_plot_view(p, channels) for p in plots if p.channel == channel and p.setpoint_of is None]
         if views:
             tabs.append(rrb.Grid(*views, name=channel))
-    side = rrb.Vertical(
-        rrb.TextLogView(origin="events", name="events"),
-        rrb.TextDocumentView(origin="meta", name="meta"),
-        row_shares=[1, 2],
-    )
-    columns: list[rrb.Container | rrb.View] = []
+    top: list[rrb.Container | rrb.View] = []
     shares: list[float] = []
     if with_scene:
-        columns.append(rrb.Spatial3DView(origin="world", name="scene"))
+        controls = None if eye is None else rrb.EyeControls3D(
+            position=[float(v) for v in eye[0]], look_target=[float(v) for v in eye[1]], eye_up=[0.0, 0.0, 1.0])
+        top.append(rrb.Spatial3DView(origin="world", name="scene", eye_controls=controls))
         shares.append(2.0)
     if tabs:
-        columns.append(rrb.Tabs(*tabs, name="plots"))
-        shares.append(2.0)
-    columns.append(side)
-    shares.append(1.0)
+        top.append(rrb.Tabs(*tabs, name="plots"))
+        shares.append(3.0)
+    bottom = rrb.Horizontal(
+        rrb.TextLogView(origin="events", name="events", columns=_EVENT_COLUMNS),
+        rrb.TextDocumentView(origin="meta", name="meta"),
+        column_shares=[3, 1],
+    )
+    rows = [rrb.Horizontal(*top, column_shares=shares), bottom] if top else [bottom]
     return rrb.Blueprint(
-        rrb.Horizontal(*columns, column_shares=shares),
+        rrb.Vertical(*rows, row_shares=[3, 1] if top else [1]),
         rrb.TimePanel(timeline=_TIME),
         collapse_panels=False,
     )
 
 
-def _plot_view(plot: _Plot) -> rrb.TimeSeriesView:
-    """One group's time series; with its set points (from any channel) in the same view."""
+def _plot_view(plot: _Plot, channels: dict[str, Channel]) -> rrb.TimeSeriesView:
+    """One group's time series, with its set points (from any channel) in the same view, the legend in the
+    corner the data leave emptiest."""
+    parts = [plot, *plot.setpoints]
+    step = max(1, len(channels[plot.channel]) // 2000)  # the corner needs the shape of the data, not every sample
+    t = np.concatenate([channels[p.channel].time_s[::step] for p in parts])
+    width = max(len(p.columns) for p in parts)
+    v = np.full((len(t), width), np.nan)
+    row = 0
+    for p in parts:
+        block = channels[p.channel].values[::step][:, p.columns]
+        v[row:row + len(block), : block.shape[1]] = block
+        row += len(block)
+    legend = rrb.PlotLegend(corner=getattr(rrb.components.Corner2D, layout.emptiest_corner(t, v)))
     if not plot.setpoints:
-        return rrb.TimeSeriesView(origin=plot.entity, name=plot.group)
-    others = [sp.group if sp.channel == plot.channel else f"{sp.channel}/{sp.group}" for sp in plot.setpoints]
+        return rrb.TimeSeriesView(origin=plot.entity, name=plot.group, plot_legend=legend)
     return rrb.TimeSeriesView(
         origin="plots",
         contents=[f"/{plot.entity}", *(f"/{sp.entity}" for sp in plot.setpoints)],
-        name=" + ".join([plot.group, *others]),
+        name=plot.group,
+        plot_legend=legend,
     )

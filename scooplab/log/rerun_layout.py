@@ -1,0 +1,123 @@
+"""How a trial's Rerun recording looks when it opens: the 3D eye, the colours of the series, where each plot's
+legend goes, and the default blueprint. Built from the log's structure only (bodies, poses, field groups);
+nothing here knows papers or particular field names.
+
+* The eye frames every body at every logged pose: it looks at the centre of their bounding box over the whole
+  trial from a fixed oblique direction (`EYE_DIRECTION`: from -y, a little +x, above, in the world frame, z up),
+  far enough that the box's bounding sphere fits in a cone of half-angle `EYE_HALF_ANGLE_DEG` around the line of
+  sight. Rerun's 3D view is wider than that cone in both directions at any aspect the layout gives it, so the
+  scene is whole from the first frame to the last. A static body much larger than the moving ones (a table)
+  counts only where it lies under them (its extent in x and y clipped to theirs widened by half; its height
+  kept), so that a 0.8 m table does not shrink a 50 mm hand to a few pixels.
+* Colours: within a view, each series its own hue (matplotlib's tab10, in order); a set point takes the hue of
+  the series it sets, lighter and thinner.
+* A plot's legend goes in the corner its data leave emptiest.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from scooplab.log.trial_log import Body, Channel
+
+#: From the scene's centre towards the eye, world frame (z up): mostly from -y, a little from +x, 30 deg up.
+EYE_DIRECTION = np.array([0.45, -1.0, 0.65]) / np.linalg.norm([0.45, -1.0, 0.65])
+#: Half-angle, degrees, of the cone around the line of sight that holds the scene's bounding sphere.
+EYE_HALF_ANGLE_DEG = 20.0
+_STATIC_MARGIN = 0.5  # a large static body is clipped to the moving bodies' box widened by this fraction
+_POSE = ("px", "py", "pz")
+#: matplotlib's tab10 colours (RGB), distinct hues for the series of one view.
+PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
+           (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207))
+_LIGHTER = 0.5  # a set point's colour: this far from its series' colour towards white
+
+
+def body_radius(body: Body) -> float:
+    """Radius, m, of a sphere around the body's centre that holds all of it."""
+    size = np.asarray(body.size, dtype=np.float64)
+    if body.shape == "sphere":
+        return float(size[0])
+    if body.shape == "cylinder":
+        return float(np.hypot(size[0], size[1] / 2.0))
+    return float(np.linalg.norm(size[:3]) / 2.0)
+
+
+def scene_box(bodies: Sequence[Body], poses: Channel) -> tuple[np.ndarray, np.ndarray] | None:
+    """(low, high) corners, m, world frame, of the box that holds every body at every logged pose (large static
+    bodies clipped as the module docstring says); None without bodies."""
+    col = {f: j for j, f in enumerate(poses.fields)}
+    moving, static = [], []
+    for b in bodies:
+        r = body_radius(b)
+        cols = [col.get(f"{b.name}.{s}") for s in _POSE]
+        if any(c is None for c in cols) or not len(poses):
+            static.append((np.zeros(3) - r, np.zeros(3) + r))
+            continue
+        centres = poses.values[:, cols]
+        centres = centres[np.all(np.isfinite(centres), axis=1)]
+        if not len(centres):
+            continue
+        lo, hi = centres.min(axis=0) - r, centres.max(axis=0) + r
+        (moving if np.any(centres.max(axis=0) - centres.min(axis=0) > 1e-9) else static).append((lo, hi))
+    boxes = moving or static
+    if not boxes:
+        return None
+    lo = np.min([b[0] for b in boxes], axis=0)
+    hi = np.max([b[1] for b in boxes], axis=0)
+    if moving:
+        margin = _STATIC_MARGIN * (hi - lo)
+        for s_lo, s_hi in static:  # clipped in x and y only: a table or floor keeps its height
+            c_lo, c_hi = s_lo.copy(), s_hi.copy()
+            c_lo[:2], c_hi[:2] = np.maximum(s_lo[:2], (lo - margin)[:2]), np.minimum(s_hi[:2], (hi + margin)[:2])
+            if np.all(c_lo <= c_hi):
+                lo, hi = np.minimum(lo, c_lo), np.maximum(hi, c_hi)
+    return lo, hi
+
+
+def eye(bodies: Sequence[Body], poses: Channel) -> tuple[np.ndarray, np.ndarray] | None:
+    """(eye position, look target), m, world frame, that frame the whole scene (module docstring)."""
+    box = scene_box(bodies, poses)
+    if box is None:
+        return None
+    lo, hi = box
+    target = (lo + hi) / 2.0
+    radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-3)
+    distance = radius / np.sin(np.radians(EYE_HALF_ANGLE_DEG))
+    return target + EYE_DIRECTION * distance, target
+
+
+def series_colors(n: int, lighter: bool = False) -> list[list[int]]:
+    """`n` RGBA colours, one hue each (cycling after ten); `lighter` gives the set-point shades."""
+    out = []
+    for i in range(n):
+        rgb = np.asarray(PALETTE[i % len(PALETTE)], dtype=np.float64)
+        if lighter:
+            rgb = rgb + (255.0 - rgb) * _LIGHTER
+        out.append([int(round(v)) for v in rgb] + [255])
+    return out
+
+
+def emptiest_corner(time_s: np.ndarray, values: np.ndarray) -> str:
+    """Which corner of a plot ("LeftTop", "RightTop", "LeftBottom", "RightBottom") its data leave emptiest:
+    samples counted in the corner boxes (a quarter of the width, a third of the height), values scaled to the
+    plot's range. Ties go to the top right, Rerun's default."""
+    t = np.asarray(time_s, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64).reshape(len(t), -1)
+    if not len(t) or not np.isfinite(v).any():
+        return "RightTop"
+    t_span = max(float(t.max() - t.min()), 1e-12)
+    fin = v[np.isfinite(v)]
+    v_lo, v_span = float(fin.min()), max(float(fin.max() - fin.min()), 1e-12)
+    x = np.repeat((t - t.min()) / t_span, v.shape[1])
+    y = ((v - v_lo) / v_span).ravel()
+    ok = np.isfinite(y)
+    x, y = x[ok], y[ok]
+    counts = {
+        "RightTop": np.count_nonzero((x > 0.75) & (y > 2 / 3)),
+        "LeftTop": np.count_nonzero((x < 0.25) & (y > 2 / 3)),
+        "RightBottom": np.count_nonzero((x > 0.75) & (y < 1 / 3)),
+        "LeftBottom": np.count_nonzero((x < 0.25) & (y < 1 / 3)),
+    }
+    return min(counts, key=lambda k: counts[k])  # dicts keep order: RightTop wins a tie
