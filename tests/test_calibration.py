@@ -128,7 +128,7 @@ def test_each_cell_is_marked_fit_or_held_out_and_compared_with_the_paper():
     t = table1(df).set_index(["offset_mm", "speed_m_s", "delay_ms"])
     assert t.loc[(0, SLOW, 0), ["control_role", "reactive_role"]].tolist() == ["fit", "held out"]
     assert t.loc[(0, SLOW, -133), ["control_role", "reactive_role"]].tolist() == ["held out", "held out"]
-    assert t.loc[(57, MID, 133), "reactive_role"] == "fit"
+    assert t.loc[(57, MID, 0), "reactive_role"] == "fit"  # a reactive group alone: one row, under delay 0
     text = tactile_report(df, None)
     assert "role c/r" in text and "fit/held" in text and "Calibrated by study s1" in text
 

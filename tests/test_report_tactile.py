@@ -79,9 +79,7 @@ def test_table1_counts_errors_and_rows():
         (11, SLOW, 0),
         (11, SLOW, 133),
         (46, MID, -133),
-        (0, FAST, -133),
-        (0, FAST, 0),
-        (0, FAST, 133),
+        (0, FAST, 0),  # a reactive group without a predictive one beside it: once, not under each delay
     }
     r = _row(table, 11, SLOW, 0)
     assert (r.control_n, r.control_errors, r.control_success_pct) == (10, 2, pytest.approx(80.0))
@@ -101,6 +99,8 @@ def test_table1_counts_errors_and_rows():
     )
     reac_only = _row(table, 0, FAST, 0)
     assert pd.isna(reac_only.control_n) and reac_only.reactive_success_pct == pytest.approx(80.0)
+    assert pd.isna(reac_only.lead_s) and pd.isna(reac_only.paper_control_n) and pd.isna(reac_only.paper_chi2)
+    assert reac_only.paper_reactive_n == 138  # the paper's reactive group at 0 mm, 0.9866 m/s
 
 
 def test_table1_paper_columns_match_reference():
@@ -114,6 +114,10 @@ def test_table1_paper_columns_match_reference():
         ]
         assert len(p) == 1
         p = p.iloc[0]
+        if pd.isna(r.lead_s):  # a reactive group alone: the paper's reactive values, no comparison
+            assert (r.paper_reactive_n, r.paper_reactive_success_pct) == (p.reactive_n, p.reactive_success_pct)
+            assert pd.isna(r.paper_control_n) and pd.isna(r.paper_chi2) and pd.isna(r.paper_p_text)
+            continue
         for col in TACTILE_TABLE1_COLUMNS[4:9]:
             assert getattr(r, f"paper_{col}") == pytest.approx(p[col])
         assert r.paper_p_text == p.p_text
@@ -304,3 +308,21 @@ def test_the_report_lists_the_constants_by_evidence_with_the_values_used():
     line = evidence_line(df)
     assert line.startswith("Constants by evidence") and "sourced 3: " in line and "calibrated 0" in line
     assert evidence_line(pd.DataFrame({"scene": ["no_such_scene"]})) == ""
+
+
+def test_only_the_papers_conditions_enter_table1_the_figures_and_the_findings(tmp_path):
+    """Issue 14: paper B's layout is not forced on conditions that are not the paper's."""
+    t = Trials()
+    for speed in (0.5, 0.7):  # the issue's run: other speeds, the reactive controller only
+        t.add("reactive", speed, 0.0, success=5, failure=3)
+    text = tactile_report(t.frame(), tmp_path / "none")
+    assert "No trial of this run is in paper B's conditions" in text and "has its 16 trials" in text
+    assert "\nTable I\n" not in text and "Findings" not in text and not (tmp_path / "none").exists()
+    t.add("reactive", MID, 23.0, success=6, failure=2)  # one paper cell, reactive alone: one row
+    t.add("predictive", MID, 80.0, 0.17, success=4)  # beyond the paper's offsets
+    table = table1(t.frame())
+    assert [(r.offset_mm, r.speed_m_s, r.delay_ms) for r in table.itertuples()] == [(23, MID, 0)]
+    text = tactile_report(t.frame(), tmp_path / "some")
+    assert "Not in the paper's conditions (speeds 0.5, 0.7 m/s; offsets beyond +-69 mm): 20 trials" in text
+    rows = [line.split()[:3] for line in text.splitlines() if line.split()[:2] == ["23", "0.8955"]]
+    assert rows == [["23", "0.8955", "-"]]  # no delay: the reactive group has no predictive one beside it

@@ -174,13 +174,20 @@ def _notes(d: pd.DataFrame, table: pd.DataFrame) -> str:
 
 
 def _sections(table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """The displayed tables, with only the Table I rows the run has trials in (all 13 for a full run; the
+    notes name the others) and the comparisons touching one of them; the CSV keeps all 13 rows."""
+    has = ((table["trials"] + table["aborted"] + table["errors"]) > 0).to_numpy()
+    comp = comparisons(table)
+    comp = comp[has[comp["paper_row_a"] - 1] | has[comp["paper_row_b"] - 1]]
+    inter = display_interaction(table)
+    inter = inter[inter["row"].isin([lab for lab, h in zip(row_labels(), has, strict=True) if h])]
     return [
-        ("Table I", display_table(table)),
+        ("Table I", display_table(table[has])),
         ("Paired comparisons (two-sided Fisher exact test; a = the paper's better group)",
-         display_comparisons(comparisons(table))),
+         display_comparisons(comp)),
         (f"Interaction duration: collision -> pinch grasp (object between the digits, off the table); paper < "
          f"{INTERACTION_LIMIT_S:g} s",
-         display_interaction(table)),
+         inter),
     ]
 
 

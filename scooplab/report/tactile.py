@@ -9,6 +9,12 @@ enter Table I. Control = predictive trials at that delay; reactive = reactive tr
 and speed, the same group compared with each of the three delays (as in the paper). ``n`` counts
 success + failure; error / aborted trials are counted in ``*_errors``. Rows without any trial in the
 run are left out; a row with trials on one side only has NaN on the other.
+
+Only the paper's conditions: Table I has rows only at the paper's speeds and Table I's offsets, and the
+figures and findings take only the trials at the paper's speeds and offsets within its +-69 mm; every
+other trial is in the generic report (`scooplab.report.generic`). A reactive group without any predictive
+trial at its offset and speed is one row (under delay 0, ``lead_s`` NaN, the paper's reactive values only),
+not three rows of empty predictive columns.
 """
 
 from __future__ import annotations
@@ -24,7 +30,17 @@ from .calibration import is_fit, run_calibration, summary_line
 from .constants import evidence_line
 from .reference import TACTILE_TABLE1_COLUMNS, tactile_table1
 from .stats import chi2_2x2
-from .tactile_data import DELAY_READING, PAPER_SPEEDS_M_S, TABLE_LEADS_S, Counts, counts, lead_for_delay, prepare
+from .tactile_data import (
+    DELAY_READING,
+    PAPER_OFFSET_RUN_MM,
+    PAPER_OFFSETS_MM,
+    PAPER_SPEEDS_M_S,
+    TABLE_LEADS_S,
+    Counts,
+    counts,
+    lead_for_delay,
+    prepare,
+)
 from .tactile_display import LATEX_HEADERS, display_table
 from .tactile_figures import figures
 from .tactile_findings import Finding, findings
@@ -83,19 +99,24 @@ def table1(trials: pd.DataFrame) -> pd.DataFrame:
         are nullable integers.
     """
     d = prepare(trials)
-    d = d[d["table_offset"].notna()]
+    d = d[d["table_offset"].isin(PAPER_OFFSETS_MM) & _at_paper_speed(d["speed"])]
     pred = d[(d["controller"] == "predictive") & d["delay_ms"].notna()]
     reac = d[d["controller"] == "reactive"]
     pred_groups = {k: counts(g) for k, g in pred.groupby(["table_offset", "speed", "delay_ms"])}
     reac_groups = {k: counts(g) for k, g in reac.groupby(["table_offset", "speed"])}
     keys = set(pred_groups)
+    with_control = {(off, spd) for off, spd, _ in pred_groups}
     for off, spd in reac_groups:
-        keys.update((off, spd, float(dl)) for dl in TABLE_LEADS_S.values())
+        # the paper's layout (the group under each delay) where the run has a predictive group to compare
+        # it with; else the group once, under delay 0
+        delays = TABLE_LEADS_S.values() if (off, spd) in with_control else (0,)
+        keys.update((off, spd, float(dl)) for dl in delays)
     paper = _paper_lookup()
     fit = (run_calibration(trials)[0] or {}).get("fit")
     rows = []
     for off, spd, dl in sorted(keys):
         c, r = pred_groups.get((off, spd, dl)), reac_groups.get((off, spd))
+        alone = (off, spd) not in with_control  # a reactive group with no predictive trial beside it
         chi2, p = (
             chi2_2x2(c.successes, c.n, r.successes, r.n)
             if c is not None and r is not None
@@ -105,18 +126,20 @@ def table1(trials: pd.DataFrame) -> pd.DataFrame:
             "offset_mm": off,
             "speed_m_s": spd,
             "delay_ms": dl,
-            "lead_s": lead_for_delay(dl),
+            "lead_s": math.nan if alone else lead_for_delay(dl),
             "chi2": chi2,
             "p_value": p,
         }
         row |= _side(c, "control") | _side(r, "reactive")
-        ref = paper.get((int(off), round(spd, 4), int(dl))) if float(off).is_integer() else None
+        ref = paper.get((int(off), round(spd, 4), int(dl)))
         for col in _SIM_COLUMNS[4:]:
-            row[f"paper_{col}"] = math.nan if ref is None else ref[col]
-        row["paper_p_text"] = None if ref is None else str(ref["p_text"])
+            shown = ref is not None and (not alone or col.startswith("reactive_"))
+            row[f"paper_{col}"] = ref[col] if shown else math.nan
+        row["paper_p_text"] = None if ref is None or alone else str(ref["p_text"])
         for side, group, delay in (("control", "predictive", dl), ("reactive", "reactive", None)):
             cell = {"offset_mm": off, "speed_m_s": spd, "group": group, "delay_ms": delay}
-            row[f"{side}_role"] = "" if not fit else ("fit" if is_fit(fit, cell) else "held out")
+            none = not fit or (side == "control" and alone)
+            row[f"{side}_role"] = "" if none else ("fit" if is_fit(fit, cell) else "held out")
         rows.append(row)
     out = pd.DataFrame(rows, columns=list(TABLE1_COLUMNS))
     for col in TABLE1_COLUMNS:
@@ -129,6 +152,23 @@ def table1(trials: pd.DataFrame) -> pd.DataFrame:
         out[col] = out[col].round().astype("Int64")
     out["paper_p_text"] = out["paper_p_text"].astype(object)
     return out.reset_index(drop=True)
+
+
+def _at_paper_speed(speed: pd.Series) -> pd.Series:
+    """Speeds (m/s) within 0.05 mm/s of one of the paper's three."""
+    return pd.Series(np.isclose(speed.to_numpy(float)[:, None], PAPER_SPEEDS_M_S, rtol=0.0, atol=5e-5).any(axis=1),
+                     index=speed.index)
+
+
+_PAPER_OFFSET_MAX_MM = max(PAPER_OFFSET_RUN_MM.values())
+
+
+def paper_condition_trials(trials: pd.DataFrame) -> pd.DataFrame:
+    """The trials in the paper's conditions, those its figures and findings are about: the predictive and
+    reactive controllers at the paper's speeds, offsets within its +-69 mm (all leads: Fig. 3 is a sweep)."""
+    d = prepare(trials)
+    keep = d.index[_at_paper_speed(d["speed"]) & (d["offset"].abs() <= _PAPER_OFFSET_MAX_MM + 1e-6)]
+    return trials.loc[keep]
 
 
 # ---------------------------------------------------------------------------------------------- report
@@ -166,9 +206,24 @@ def _error_line(table: pd.DataFrame, run_errors: int) -> str:
     )
 
 
-def _paper_speed_note(table: pd.DataFrame) -> str:
-    off = sorted({float(s) for s in table["speed_m_s"]} - {float(s) for s in PAPER_SPEEDS_M_S})
-    return f"Speeds not in the paper (no paper values): {off}." if off else ""
+def _outside_note(trials: pd.DataFrame, matching: pd.DataFrame) -> str:
+    """Which of the run's trials are in none of the paper's conditions, and where they are reported."""
+    d = prepare(trials)
+    rest = d[~d.index.isin(matching.index)]
+    paper_b = trials["paper"].astype(str).str.strip().str.upper().eq("B").sum() if "paper" in trials else len(trials)
+    others = int(paper_b) - len(d)
+    if not len(rest) and not others:
+        return ""
+    what = []
+    speeds = sorted({float(s) for s in rest["speed"].dropna()} - set(PAPER_SPEEDS_M_S))
+    if speeds:
+        what.append("speeds " + ", ".join(f"{s:g}" for s in speeds) + " m/s")
+    if (rest["offset"].abs() > _PAPER_OFFSET_MAX_MM + 1e-6).any():
+        what.append(f"offsets beyond +-{_PAPER_OFFSET_MAX_MM:g} mm")
+    if others:
+        what.append(f"{others} trials of other controllers")
+    return (f"Not in the paper's conditions ({'; '.join(what)}): {len(rest) + others} trials, left out of "
+            "Table I, the figures and the findings; the report of all conditions below has them.")
 
 
 def tactile_report(
@@ -191,14 +246,23 @@ def tactile_report(
     """
     if fmt not in render.FORMATS:
         raise ValueError(f"unknown format {fmt!r}; expected one of {render.FORMATS}")
-    table = table1(trials)
-    found = findings(trials, table)
+    matching = paper_condition_trials(trials)
+    table = table1(matching)
+    found = findings(matching, table)
     run_counts = _run_counts(trials)
     title = _title(trials, run_name, run_counts)
+    if matching.empty:  # nothing of the paper's to show: say so in one paragraph, write no empty tables
+        line = ("No trial of this run is in paper B's conditions (the predictive or reactive controller at "
+                f"{' / '.join(f'{s:g}' for s in PAPER_SPEEDS_M_S)} m/s, offsets within +-{_PAPER_OFFSET_MAX_MM:g} "
+                f"mm): no Table I, figures or findings; the report of all conditions below has its {len(trials)} "
+                "trials.")
+        return render.pick_format(fmt, table=f"{title}\n{line}", md=f"# {title}\n\n{line}",
+                                  csv=render.render_csv(table), latex=f"% {title}\n% {line}")
     disp = display_table(table)
+    disp.loc[table["lead_s"].isna().to_numpy(), "delay ms"] = "-"  # a reactive group alone, listed once
     align = "r" * disp.shape[1]
     notes = "\n".join(x for x in [DELAY_READING, summary_line("B", trials), _error_line(table, run_counts[3]),
-                                  _paper_speed_note(table), evidence_line(trials)] if x)
+                                  _outside_note(trials, matching), evidence_line(trials)] if x)
     if not len(table):
         notes = (
             "No trial falls in a Table I row (offsets >= 0 at lead 0.30/0.17/0.04 s or reactive).\n" + notes
@@ -227,7 +291,7 @@ def tactile_report(
             f"# Findings: {title}\n\n" + render.render_findings(found, "md", details=True) + "\n",
             encoding="utf-8",
         )
-        figures(trials, out)
+        figures(matching, out)
     if fmt == "csv":
         return render.render_csv(table)
     if fmt == "md":

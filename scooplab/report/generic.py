@@ -1,0 +1,388 @@
+"""The report every run gets, whatever its protocol: success per condition of the protocol's factors.
+
+Factors. A trial id names its condition (``reactive__ball_speed_m_s=0.9866__offset_mm=46__r000``: the
+controller, then each key of its ``[[conditions]]`` block with its value). The factors are the condition
+keys, and ``controller``, whose value varies across the run's trials; the keys that do not vary are stated
+once as held fixed. Noise draws are parameters too, but never condition keys, so they are never factors.
+An index whose trial ids name no condition (a hand-made one) falls back on every parameter column that
+varies. A factor's value is the trial's parameter column when that is one value per condition (exact, with
+its type), else the text of the id (a condition key that also has noise drawn on it).
+
+Counting, as in the paper reports (`scooplab.report.tactile_data.Counts`): ``n`` = successes + failures;
+``error`` (and any outcome other than success, failure and aborted) and ``aborted`` trials are counted apart
+and left out of every rate. Intervals are Wilson 95 % (`scooplab.report.stats.wilson_interval`), in percent.
+
+Tests. For each factor with exactly two levels, each pair of conditions that differ only in that factor is
+compared with a two-sided Fisher exact test (`scooplab.report.scooping_data.fisher_p`). A factor that one
+level has no value for (``lead_time_s`` beside a reactive controller) does not keep a pair apart, so the
+reactive group is compared with the predictive one at each lead, as paper B does. The tests are uncorrected;
+the summary gives how many stay significant after Holm's correction.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import render
+from .compare import ALPHA, _holm
+from .index import META_COLUMNS
+from .scooping_data import fisher_p
+from .stats import format_p
+from .tactile_data import Counts, counts
+
+__all__ = ["CONDITION_COLUMNS", "FISHER_COLUMNS", "condition_table", "condition_values", "factor_names",
+           "fisher_tests", "generic_report", "success_figures"]
+
+#: Columns of :func:`condition_table` after the factor columns, in order.
+CONDITION_COLUMNS = ("trials", "successes", "failures", "n", "success_pct", "ci_low_pct", "ci_high_pct",
+                     "errors", "aborted")
+#: Columns of :func:`fisher_tests`, in order.
+FISHER_COLUMNS = ("factor", "level_a", "level_b", "condition", "a_successes", "a_n", "b_successes", "b_n",
+                  "diff_pct", "p_value")
+_NOT_PARAMS = {*META_COLUMNS, "path", "calibration"}
+_ID_SEP = "__"
+
+
+# ---------------------------------------------------------------------------------------------- factors
+def _id_conditions(trial_ids: pd.Series) -> pd.DataFrame:
+    """The ``key=value`` parts of each trial id (controller first, repetition last) as text columns."""
+    rows = []
+    for tid in trial_ids.astype(str):
+        parts = tid.split(_ID_SEP)[1:-1]
+        rows.append(dict(p.split("=", 1) for p in parts if "=" in p))
+    return pd.DataFrame(rows, index=trial_ids.index)
+
+
+def _as_numbers(text: pd.Series) -> pd.Series:
+    """Numbers where every value given is one, else the text as it is."""
+    num = pd.to_numeric(text, errors="coerce")
+    return num if num.notna().sum() == text.notna().sum() else text
+
+
+def condition_values(trials: pd.DataFrame) -> pd.DataFrame:
+    """Each trial's condition: ``controller`` and every condition key, in the protocol's order.
+
+    Args:
+        trials: the run index (`scooplab.report.load_index`); at least ``controller``.
+
+    Returns:
+        One row per trial (the index of ``trials``), one column per condition key; NaN where a trial's
+        condition has no such key (a key of another ``[[conditions]]`` block).
+    """
+    out = pd.DataFrame({"controller": trials["controller"].astype(str)}, index=trials.index)
+    ids = _id_conditions(trials["trial_id"]) if "trial_id" in trials.columns else pd.DataFrame(index=trials.index)
+    if ids.shape[1]:
+        for key in ids.columns:
+            text = ids[key]
+            named = text.notna()
+            col = trials[key] if key in trials.columns else None
+            # the column where it is one value per named condition; a block that does not name the key ran
+            # with its default, which the column holds too
+            exact = (col is not None and col[named].notna().all()
+                     and col[named].groupby(text[named]).nunique().max() <= 1)
+            out[key] = col if exact else _as_numbers(text)
+        return out
+    for key in trials.columns:  # ids that name no condition: every parameter column stands for one
+        if key not in _NOT_PARAMS and "." not in key and key not in out:  # "kind.field": first-event columns
+            out[key] = trials[key]
+    return out
+
+
+def factor_names(values: pd.DataFrame) -> list[str]:
+    """The columns of :func:`condition_values` with more than one value (NaN aside)."""
+    return [c for c in values.columns if values[c].nunique(dropna=True) > 1]
+
+
+def _fixed(values: pd.DataFrame, factors: list[str]) -> str:
+    """"k = v, ..." for the condition keys with one value throughout the trials that have them."""
+    parts = []
+    for c in values.columns:
+        if c not in factors and values[c].notna().any():
+            v = values[c].dropna().iloc[0]
+            partial = "" if values[c].notna().all() else " (where set)"
+            parts.append(f"{c} = {_show(v)}{partial}")
+    return ", ".join(parts)
+
+
+def _is_number(s: pd.Series) -> bool:
+    return pd.api.types.is_numeric_dtype(s) and not pd.api.types.is_bool_dtype(s)
+
+
+def _show(v: object) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    return f"{v:g}" if isinstance(v, (float, np.floating)) else str(v)
+
+
+# ------------------------------------------------------------------------------------------------ counts
+def _outcomes(trials: pd.DataFrame) -> pd.DataFrame:
+    """``success``, ``valid`` and ``is_error`` as `scooplab.report.tactile_data.counts` reads them, ``aborted``."""
+    outcome = trials["outcome"].astype(str).str.strip().str.lower()
+    valid = outcome.isin(["success", "failure"])
+    return pd.DataFrame({"success": outcome.eq("success"), "valid": valid, "is_error": ~valid,
+                         "aborted": outcome.eq("aborted")}, index=trials.index)
+
+
+def _count_row(g: pd.DataFrame) -> dict[str, float]:
+    c: Counts = counts(g)
+    lo, hi = c.wilson_pct()
+    aborted = int(g["aborted"].sum())
+    return {"trials": c.total, "successes": c.successes, "failures": c.n - c.successes, "n": c.n,
+            "success_pct": c.pct, "ci_low_pct": lo, "ci_high_pct": hi, "errors": c.errors - aborted,
+            "aborted": aborted}
+
+
+def condition_table(trials: pd.DataFrame, factors: list[str] | None = None) -> pd.DataFrame:
+    """Success per condition, one row per combination of the factors' levels that the run has.
+
+    Args:
+        trials: the run index.
+        factors: the factors to group by (default :func:`factor_names` of :func:`condition_values`).
+
+    Returns:
+        The factor columns (NaN where a condition has no such key), then :data:`CONDITION_COLUMNS`:
+        ``trials`` (all), ``successes``, ``failures``, ``n`` (successes + failures), ``success_pct`` and the
+        Wilson 95 % bounds ``ci_low_pct`` / ``ci_high_pct`` (percent; NaN when n = 0), ``errors`` (error and
+        other outcomes) and ``aborted``. Sorted by the factors; without factors, one row for the whole run.
+        ``attrs["factors"]`` holds the factor names.
+    """
+    values = condition_values(trials)
+    factors = factor_names(values) if factors is None else list(factors)
+    d = pd.concat([values[factors], _outcomes(trials)], axis=1)
+    if factors:
+        rows = [dict(zip(factors, key if isinstance(key, tuple) else (key,), strict=True)) | _count_row(g)
+                for key, g in d.groupby(factors, dropna=False, sort=True)]
+    else:
+        rows = [_count_row(d)]
+    out = pd.DataFrame(rows, columns=[*factors, *CONDITION_COLUMNS])
+    for col in ("trials", "successes", "failures", "n", "errors", "aborted"):
+        out[col] = out[col].astype("int64")
+    out.attrs["factors"] = factors
+    return out
+
+
+# ------------------------------------------------------------------------------------------------- tests
+def _same(a: object, b: object) -> bool:
+    if pd.isna(a) and pd.isna(b):
+        return True
+    return not pd.isna(a) and not pd.isna(b) and a == b
+
+
+def _condition_text(a: pd.Series, b: pd.Series, others: list[str]) -> str:
+    parts = []
+    for k in others:
+        va, vb = a[k], b[k]
+        if _same(va, vb):
+            if not pd.isna(va):
+                parts.append(f"{k}={_show(va)}")
+        else:  # a key only one side has
+            parts.append(f"{k}={_show(va if not pd.isna(va) else vb)}")
+    return ", ".join(parts) or "all"
+
+
+def fisher_tests(table: pd.DataFrame) -> pd.DataFrame:
+    """Two-sided Fisher exact tests for the factors with exactly two levels (see the module docstring).
+
+    Args:
+        table: :func:`condition_table` (its ``attrs["factors"]``).
+
+    Returns:
+        :data:`FISHER_COLUMNS`, one row per pair of conditions: the factor, its two levels (``a`` the first
+        in sort order), the other factors' values (``condition``), each side's successes and n, ``diff_pct``
+        (b's rate minus a's, percentage points) and ``p_value`` (NaN when a side has no valid trial).
+    """
+    factors = list(table.attrs.get("factors", []))
+    rows = []
+    for f in factors:
+        levels = sorted(table[f].dropna().unique())
+        if len(levels) != 2:
+            continue
+        side_a, side_b = table[table[f] == levels[0]], table[table[f] == levels[1]]
+        others = [k for k in factors if k != f]
+        # a key one level never has (lead_time_s for the reactive controller) does not tell conditions apart
+        keys = [k for k in others if side_a[k].notna().any() and side_b[k].notna().any()]
+        for _, a in side_a.iterrows():
+            for _, b in side_b.iterrows():
+                if not all(_same(a[k], b[k]) for k in keys):
+                    continue
+                pa = 100.0 * a["successes"] / a["n"] if a["n"] else math.nan
+                pb = 100.0 * b["successes"] / b["n"] if b["n"] else math.nan
+                rows.append([f, levels[0], levels[1], _condition_text(a, b, others), int(a["successes"]),
+                             int(a["n"]), int(b["successes"]), int(b["n"]), pb - pa,
+                             fisher_p(int(a["successes"]), int(a["n"]), int(b["successes"]), int(b["n"]))])
+    return pd.DataFrame(rows, columns=list(FISHER_COLUMNS))
+
+
+def _tests_line(tests: pd.DataFrame, table: pd.DataFrame) -> str:
+    two = [f for f in table.attrs.get("factors", []) if table[f].nunique(dropna=True) == 2]
+    if not two:
+        return "Fisher exact tests: none (no factor has exactly two levels)."
+    if tests.empty:
+        return f"Fisher exact tests ({', '.join(two)}): none, no two conditions differ in one of them alone."
+    ps = [p for p in tests["p_value"] if np.isfinite(p)]
+    sig = sum(p < ALPHA for p in ps)
+    return (f"Fisher exact tests ({', '.join(two)}; two-sided, per pair of conditions, uncorrected): {sig} of "
+            f"{len(ps)} with p < {ALPHA:g}, {_holm(ps)} after Holm's correction"
+            + (f"; {len(tests) - len(ps)} not testable (a side without valid trials)." if len(ps) < len(tests)
+               else "."))
+
+
+# ----------------------------------------------------------------------------------------------- figures
+def _label(key: object) -> str:
+    """A line's legend entry: the other factors' values, in the order the legend's title names them."""
+    return ", ".join(_show(v) for v in (key if isinstance(key, tuple) else (key,)))
+
+
+def success_figures(table: pd.DataFrame, out_dir: Path | str) -> list[Path]:
+    """One PNG per numeric factor: success (%, Wilson 95 % bars) against it, one line per level of the others.
+
+    Args:
+        table: :func:`condition_table`.
+        out_dir: directory for ``generic_success_vs_<factor>.png`` (created if needed).
+
+    Returns:
+        The PNG paths written (none when no factor is numeric).
+    """
+    from .tactile_figures import DPI, _new_figure  # matplotlib only when figures are wanted
+
+    factors = list(table.attrs.get("factors", []))
+    numeric = [f for f in factors if _is_number(table[f])]
+    out = Path(out_dir)
+    written = []
+    for x in numeric:
+        t = table[table[x].notna() & (table["n"] > 0)]
+        if t.empty:
+            continue
+        others = [f for f in factors if f != x and t[f].nunique(dropna=False) > 1]  # what tells lines apart
+        groups = list(t.groupby(others, dropna=False, sort=True)) if others else [((), t)]
+        labels = [_label(key) for key, _ in groups]
+        ncol = 1 + (len(groups) - 1) // 24  # legend columns beside the plot, 24 lines each
+        legend_in = ncol * (0.5 + 0.06 * max(map(len, [", ".join(others), *labels]))) if others else 0.0
+        width = 6.4 + legend_in
+        fig = _new_figure(width, 4.4)
+        ax = fig.subplots()
+        span = float(t[x].max() - t[x].min()) or 1.0
+        for k, ((_, g), label) in enumerate(zip(groups, labels, strict=True)):
+            g = g.sort_values(x)
+            y = g["success_pct"].to_numpy(float)
+            dx = (k - (len(groups) - 1) / 2) * 0.004 * span  # side by side, so that the bars stay readable
+            ax.errorbar(g[x].to_numpy(float) + dx, y, yerr=[y - g["ci_low_pct"], g["ci_high_pct"] - y],
+                        marker="o", ms=3.5, lw=1.2, capsize=2, label=label)
+        ax.set_xlabel(x)
+        ax.set_ylabel("success (%)")
+        ax.set_ylim(-3, 103)
+        ax.grid(alpha=0.3)
+        ax.set_title(f"Success vs {x}, Wilson 95 % intervals (n = success + failure)", fontsize=10)
+        if others:
+            ax.legend(fontsize=7, title=", ".join(others), title_fontsize=7, loc="upper left",
+                      bbox_to_anchor=(1.01, 1.0), frameon=False, ncol=ncol)
+        fig.subplots_adjust(left=0.64 / width, right=1 - (legend_in + 0.2) / width, bottom=0.12, top=0.92)
+        out.mkdir(parents=True, exist_ok=True)
+        path = out / f"generic_success_vs_{x}.png"
+        fig.savefig(path, dpi=DPI, format="png")
+        written.append(path)
+    return written
+
+
+# ------------------------------------------------------------------------------------------------ report
+def _display_conditions(table: pd.DataFrame) -> pd.DataFrame:
+    disp = pd.DataFrame({f: [_show(v) for v in table[f]] for f in table.attrs["factors"]})
+    disp["trials"] = [str(v) for v in table["trials"]]
+    disp["success/n"] = [f"{s}/{n}" for s, n in zip(table["successes"], table["n"], strict=True)]
+    disp["success % [95% CI]"] = ["-" if not n else f"{p:.1f} [{lo:.1f}, {hi:.1f}]" for p, lo, hi, n in
+                                  zip(table["success_pct"], table["ci_low_pct"], table["ci_high_pct"], table["n"],
+                                      strict=True)]
+    disp["error"] = [str(v) for v in table["errors"]]
+    disp["aborted"] = [str(v) for v in table["aborted"]]
+    return disp
+
+
+def _display_tests(tests: pd.DataFrame) -> pd.DataFrame:
+    return pd.DataFrame({
+        "factor": tests["factor"],
+        "a vs b": [f"{_show(a)} vs {_show(b)}" for a, b in zip(tests["level_a"], tests["level_b"], strict=True)],
+        "at": tests["condition"],
+        "a s/n": [f"{s}/{n}" for s, n in zip(tests["a_successes"], tests["a_n"], strict=True)],
+        "b s/n": [f"{s}/{n}" for s, n in zip(tests["b_successes"], tests["b_n"], strict=True)],
+        "b - a pp": ["-" if pd.isna(v) else f"{v:+.1f}" for v in tests["diff_pct"]],
+        "p": [format_p(p) for p in tests["p_value"]],
+    }, columns=["factor", "a vs b", "at", "a s/n", "b s/n", "b - a pp", "p"])
+
+
+def _title(trials: pd.DataFrame, table: pd.DataFrame, run_name: str | None) -> str:
+    protos = sorted({str(p) for p in trials["protocol_name"].dropna()}) if "protocol_name" in trials else []
+    label = " / ".join(x for x in [run_name or "", ", ".join(protos)] if x) or "unnamed run"
+    s, f, e, a = (int(table[c].sum()) for c in ("successes", "failures", "errors", "aborted"))
+    factors = table.attrs["factors"]
+    levels = ", ".join(f"{k} ({table[k].nunique(dropna=True)})" for k in factors) or "none (one condition)"
+    return (f"All conditions - {label}: {len(trials)} trials ({s} success, {f} failure, {e} error, {a} aborted); "
+            f"factors (levels): {levels}")
+
+
+def _align(disp: pd.DataFrame, left: tuple[str, ...]) -> str:
+    return "".join("l" if c in left else "r" for c in disp.columns)
+
+
+def _check_input(trials: pd.DataFrame, fmt: str) -> None:
+    """ValueError, one line, for an unknown format or an index without the columns every report needs."""
+    if fmt not in render.FORMATS:
+        raise ValueError(f"unknown format {fmt!r}; expected one of {render.FORMATS}")
+    missing = [c for c in ("controller", "outcome") if c not in trials.columns]
+    if missing:
+        raise ValueError(f"trials lack required columns {missing}")
+
+
+def generic_report(trials: pd.DataFrame, out_dir: Path | None, fmt: str = "table", *,
+                   run_name: str | None = None) -> str:
+    """The report of any run: success per condition, the Fisher tests of two-level factors, the figures.
+
+    Args:
+        trials: the run index (`scooplab.report.load_index`); at least ``controller`` and ``outcome``.
+        out_dir: when given, also writes ``generic.csv`` (:func:`condition_table`), ``generic_fisher.csv``
+            (:func:`fisher_tests`), ``generic.md``, ``generic.tex`` and the figures
+            (:func:`success_figures`) there.
+        fmt: ``table`` (aligned text), ``md``, ``csv`` (the condition table, machine-readable) or ``latex``.
+        run_name: the name shown in the title.
+
+    Returns:
+        The text to print.
+
+    Raises:
+        ValueError: on an unknown format or an index without ``controller`` / ``outcome``.
+    """
+    _check_input(trials, fmt)
+    values = condition_values(trials)
+    factors = factor_names(values)
+    table = condition_table(trials, factors)
+    tests = fisher_tests(table)
+    title = _title(trials, table, run_name)
+    conds, tdisp = _display_conditions(table), _display_tests(tests)
+    calign = _align(conds, tuple(f for f in factors if not _is_number(table[f])))
+    talign = _align(tdisp, ("factor", "a vs b", "at"))
+    fixed = _fixed(values, factors)
+    notes = "\n".join(x for x in [
+        "n = success + failure; error and aborted trials are counted apart, out of every rate; Wilson 95 % "
+        "intervals in percent.",
+        f"Held fixed: {fixed}." if fixed else "",
+        _tests_line(tests, table)] if x)
+    head_c = "Success per condition"
+    head_t = "Fisher exact tests, factors of two levels (b - a: percentage points)"
+    md_tests = render.render_markdown(tdisp, align=talign) if len(tests) else "none"
+    md = "\n\n".join([f"# {title}", f"## {head_c}", render.render_markdown(conds, align=calign), notes,
+                      f"## {head_t}", md_tests])
+    tex = "\n\n".join([f"% {title}", render.render_latex(conds, align=calign, caption=f"{title}. {notes}",
+                                                         label="tab:generic")]
+                      + ([render.render_latex(tdisp, align=talign, caption=head_t, label="tab:generic_fisher")]
+                         if len(tests) else []))
+    if out_dir is not None:
+        render.write_outputs(out_dir, ("generic.csv", render.render_csv(table)), ("generic.md", md),
+                             ("generic.tex", tex))
+        (Path(out_dir) / "generic_fisher.csv").write_text(render.render_csv(tests), encoding="utf-8")
+        success_figures(table, out_dir)
+    text = "\n".join([title, "", head_c, render.render_text(conds, align=calign), notes]
+                     + (["", head_t, render.render_text(tdisp, align=talign)] if len(tests) else []))
+    return render.pick_format(fmt, table=text, md=md, csv=render.render_csv(table), latex=tex)
