@@ -50,11 +50,11 @@ _ID_SEP = "__"
 # ---------------------------------------------------------------------------------------------- factors
 def _id_conditions(trial_ids: pd.Series) -> pd.DataFrame:
     """The ``key=value`` parts of each trial id (controller first, repetition last) as text columns."""
-    rows = []
-    for tid in trial_ids.astype(str):
-        parts = tid.split(_ID_SEP)[1:-1]
-        rows.append(dict(p.split("=", 1) for p in parts if "=" in p))
-    return pd.DataFrame(rows, index=trial_ids.index)
+    stems = trial_ids.astype(str).str.rsplit(_ID_SEP, n=1).str[0]  # without the repetition
+    unique = list(dict.fromkeys(stems))  # each condition parsed once, not each of its repetitions
+    parsed = pd.DataFrame([dict(p.split("=", 1) for p in s.split(_ID_SEP)[1:] if "=" in p) for s in unique],
+                          index=unique)
+    return parsed.reindex(stems.to_numpy()).set_axis(trial_ids.index)
 
 
 def _as_numbers(text: pd.Series) -> pd.Series:
@@ -136,12 +136,14 @@ def _count_row(g: pd.DataFrame) -> dict[str, float]:
             "aborted": aborted}
 
 
-def condition_table(trials: pd.DataFrame, factors: list[str] | None = None) -> pd.DataFrame:
+def condition_table(trials: pd.DataFrame, factors: list[str] | None = None,
+                    values: pd.DataFrame | None = None) -> pd.DataFrame:
     """Success per condition, one row per combination of the factors' levels that the run has.
 
     Args:
         trials: the run index.
         factors: the factors to group by (default :func:`factor_names` of :func:`condition_values`).
+        values: :func:`condition_values` of ``trials``, when already at hand.
 
     Returns:
         The factor columns (NaN where a condition has no such key), then :data:`CONDITION_COLUMNS`:
@@ -150,7 +152,7 @@ def condition_table(trials: pd.DataFrame, factors: list[str] | None = None) -> p
         other outcomes) and ``aborted``. Sorted by the factors; without factors, one row for the whole run.
         ``attrs["factors"]`` holds the factor names.
     """
-    values = condition_values(trials)
+    values = condition_values(trials) if values is None else values
     factors = factor_names(values) if factors is None else list(factors)
     d = pd.concat([values[factors], _outcomes(trials)], axis=1)
     if factors:
@@ -166,22 +168,8 @@ def condition_table(trials: pd.DataFrame, factors: list[str] | None = None) -> p
 
 
 # ------------------------------------------------------------------------------------------------- tests
-def _same(a: object, b: object) -> bool:
-    if pd.isna(a) and pd.isna(b):
-        return True
-    return not pd.isna(a) and not pd.isna(b) and a == b
-
-
-def _condition_text(a: pd.Series, b: pd.Series, others: list[str]) -> str:
-    parts = []
-    for k in others:
-        va, vb = a[k], b[k]
-        if _same(va, vb):
-            if not pd.isna(va):
-                parts.append(f"{k}={_show(va)}")
-        else:  # a key only one side has
-            parts.append(f"{k}={_show(va if not pd.isna(va) else vb)}")
-    return ", ".join(parts) or "all"
+def _first(a: object, b: object) -> object:
+    return b if pd.isna(a) else a
 
 
 def fisher_tests(table: pd.DataFrame) -> pd.DataFrame:
@@ -205,15 +193,14 @@ def fisher_tests(table: pd.DataFrame) -> pd.DataFrame:
         others = [k for k in factors if k != f]
         # a key one level never has (lead_time_s for the reactive controller) does not tell conditions apart
         keys = [k for k in others if side_a[k].notna().any() and side_b[k].notna().any()]
-        for _, a in side_a.iterrows():
-            for _, b in side_b.iterrows():
-                if not all(_same(a[k], b[k]) for k in keys):
-                    continue
-                pa = 100.0 * a["successes"] / a["n"] if a["n"] else math.nan
-                pb = 100.0 * b["successes"] / b["n"] if b["n"] else math.nan
-                rows.append([f, levels[0], levels[1], _condition_text(a, b, others), int(a["successes"]),
-                             int(a["n"]), int(b["successes"]), int(b["n"]), pb - pa,
-                             fisher_p(int(a["successes"]), int(a["n"]), int(b["successes"]), int(b["n"]))])
+        pairs = side_a.merge(side_b, on=keys, how="inner", suffixes=("_a", "_b")) if keys else \
+            side_a.merge(side_b, how="cross", suffixes=("_a", "_b"))  # merge pairs NaN keys with NaN keys
+        for r in pairs.to_dict("records"):
+            at = [(k, r[k] if k in keys else _first(r[f"{k}_a"], r[f"{k}_b"])) for k in others]
+            sa, na, sb, nb = (int(r[c]) for c in ("successes_a", "n_a", "successes_b", "n_b"))
+            diff = (100.0 * sb / nb if nb else math.nan) - (100.0 * sa / na if na else math.nan)
+            rows.append([f, levels[0], levels[1], ", ".join(f"{k}={_show(v)}" for k, v in at if not pd.isna(v))
+                         or "all", sa, na, sb, nb, diff, fisher_p(sa, na, sb, nb)])
     return pd.DataFrame(rows, columns=list(FISHER_COLUMNS))
 
 
@@ -261,17 +248,22 @@ def success_figures(table: pd.DataFrame, out_dir: Path | str) -> list[Path]:
         groups = list(t.groupby(others, dropna=False, sort=True)) if others else [((), t)]
         labels = [_label(key) for key, _ in groups]
         ncol = 1 + (len(groups) - 1) // 24  # legend columns beside the plot, 24 lines each
-        legend_in = ncol * (0.5 + 0.06 * max(map(len, [", ".join(others), *labels]))) if others else 0.0
+        legend_in = ncol * (0.5 + 0.055 * max(map(len, [", ".join(others), *labels]))) if others else 0.0
         width = 6.4 + legend_in
         fig = _new_figure(width, 4.4)
         ax = fig.subplots()
         span = float(t[x].max() - t[x].min()) or 1.0
+        from matplotlib import colormaps
+
+        colours = colormaps["tab10" if len(groups) <= 10 else "tab20"].colors  # distinct within a plot
         for k, ((_, g), label) in enumerate(zip(groups, labels, strict=True)):
             g = g.sort_values(x)
             y = g["success_pct"].to_numpy(float)
-            dx = (k - (len(groups) - 1) / 2) * 0.004 * span  # side by side, so that the bars stay readable
+            # side by side, so that the bars stay readable: 0.4 % of the span apart, 6 % at most in all
+            dx = (k - (len(groups) - 1) / 2) * min(0.004, 0.06 / len(groups)) * span
             ax.errorbar(g[x].to_numpy(float) + dx, y, yerr=[y - g["ci_low_pct"], g["ci_high_pct"] - y],
-                        marker="o", ms=3.5, lw=1.2, capsize=2, label=label)
+                        color=colours[k % len(colours)], marker="osD^v"[k // len(colours) % 5], ms=3.5, lw=1.2,
+                        capsize=2, label=label)
         ax.set_xlabel(x)
         ax.set_ylabel("success (%)")
         ax.set_ylim(-3, 103)
@@ -357,7 +349,7 @@ def generic_report(trials: pd.DataFrame, out_dir: Path | None, fmt: str = "table
     _check_input(trials, fmt)
     values = condition_values(trials)
     factors = factor_names(values)
-    table = condition_table(trials, factors)
+    table = condition_table(trials, factors, values)
     tests = fisher_tests(table)
     title = _title(trials, table, run_name)
     conds, tdisp = _display_conditions(table), _display_tests(tests)
