@@ -158,8 +158,13 @@ def test_cdr_layout_and_times(good, log):
     schema, channel, _ = msgs[0]
     assert channel.message_encoding == "cdr" and schema.encoding == "ros2msg"
     assert schema.name == "scooplab/msg/Obs"
-    names = [line.split()[1] for line in schema.data.decode().splitlines()]
-    assert names == ["time_s", "ball_x", "ball_vx", "pad_force_3", "ball_x_2", "time_s_2", "f_3d"]
+    # ball.x, ball.vx as a nested message; pad_force[3] is not index 0 of an array: a flat field, as are the
+    # names that would reopen "ball" or take time_s
+    assert schema.data.decode().split("\n" + fmt.MSG_SEPARATOR + "\n") == [
+        "float64 time_s\nscooplab/ObsBall ball\nfloat64 pad_force_3\nfloat64 ball_x\nfloat64 time_s_2\n"
+        "float64 f_3d",
+        "MSG: scooplab/ObsBall\nfloat64 x\nfloat64 vx\n",
+    ]
     assert json.loads(channel.metadata["scooplab.fields"]) == list(obs.fields)
     for i, (_, _, m) in enumerate(msgs):
         assert m.sequence == obs.tick[i]
@@ -303,16 +308,19 @@ def test_channel_frames(good, log):
     assert ev["kind"].tolist() == [e.kind for e in log.events]
 
 
-def test_ros_field_names():
-    assert mio.ros_field_names(["ball.x", "pad_force[3]", "Ball.X", "time_s", "3d", "__", "a__b_"]) == [
-        "ball_x",
+def test_ros_paths():
+    assert mio.ros_paths(["ball.x", "pad_force[3]", "Ball.X", "time_s", "3d", "__", "a__b_"]) == [
+        "ball.x",
         "pad_force_3",
-        "ball_x_2",
+        "ball_x",
         "time_s_2",
         "f_3d",
         "f",
         "a_b",
     ]
+    # groups and arrays keep the names; each part a ROS 2 name; out-of-order fields fall back to flat names
+    assert mio.ros_paths(["distalL0.px", "distalL0.py", "q[0]", "q[1]", "tipL.x", "L0.pos", "q[2]", "tipL.z"]) == [
+        "distal_l0.px", "distal_l0.py", "q[0]", "q[1]", "tip_l.x", "l0.pos", "q_2", "tip_l_z"]
     assert mio.schema_name("truth_poses") == "scooplab/msg/TruthPoses"
     assert mio.schema_name("3d-cam") == "scooplab/msg/C3dCam"
 

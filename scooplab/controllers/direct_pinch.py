@@ -31,6 +31,7 @@ from scooplab.controllers.scooping import (
     DRIVER_R_MAX_MM,
     ScoopPhase,
     SlamSequence,
+    command_fields,
     finger_a2_deg,
     safety_params,
 )
@@ -136,6 +137,7 @@ class DirectPinch(SlamSequence):
     SCENES = ("ddh_scoop", "ddh_rig")
     PARAMS = PARAMS
     PHASES = PinchPhase
+    COMMAND_FIELDS = command_fields(PinchPhase)  # the same fields as scooping, its phases named as its own
 
     def setpoints(self) -> dict[str, dict[str, float]]:
         """{"open": {axis: turns}, "pinch": {axis: turns}}; raises ValueError for unreachable poses."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from scooplab.controllers.base import Controller, Phase
+from scooplab.log.units import Field, Fields, states_of
 from scooplab.params import Param
 
 PARAMS: dict[str, Param] = {
@@ -23,7 +24,13 @@ PARAMS: dict[str, Param] = {
     "lift_height_m": Param(0.05, "lift height above the rest height, m", lo=0.0, hi=1.0),
 }
 
-COMMAND_FIELDS = ("close_left", "close_right", "carriage_y_target", "lift_z_target", "phase")
+COMMAND_FIELDS = Fields([
+    Field("close_left", "1", "close the left finger (0/1)"),
+    Field("close_right", "1", "close the right finger (0/1)"),
+    Field("carriage_y_target", "m", "carriage target, world y"),
+    Field("lift_z_target", "m", "lift target above its rest height"),
+    Field("phase", "1", "controller phase", states_of(Phase)),
+])
 
 
 class GraspSequence(Controller):

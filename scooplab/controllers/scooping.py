@@ -40,18 +40,31 @@ from enum import IntEnum
 from typing import Any
 
 from scooplab.controllers.base import Controller
+from scooplab.log.units import Field, Fields, states_of
 from scooplab.params import Param
 from scooplab.robots import ddh
 
 AXES = ("L0", "L1", "R0", "R1")
-AXIS_FIELDS = ("input_pos", "pos_gain", "vel_gain", "bandwidth")
-ARM_FIELDS = ("arm.vx", "arm.vy", "arm.vz", "arm.acc")
-COMMAND_FIELDS: tuple[str, ...] = (
-    tuple(f"{a}.{f}" for a in AXES for f in AXIS_FIELDS) + ARM_FIELDS + ("phase",)
+# Per axis, the ODrive's own names and units; then the UR speedL arguments (TCP velocity, base frame)
+AXIS_COMMANDS = (
+    Field("input_pos", "turns", "set point (controller.input_pos)"),
+    Field("pos_gain", "(turn/s)/turn", "stiffness (controller.config.pos_gain)"),
+    Field("vel_gain", "Nm/(turn/s)", "velocity gain (controller.config.vel_gain)"),
+    Field("bandwidth", "1/s", "input filter bandwidth (controller.config.input_filter_bandwidth)"),
 )
-"""Per axis: ODrive ``controller.input_pos`` (turns), ``controller.config.pos_gain`` ((turn/s)/turn),
-``controller.config.vel_gain`` (Nm/(turn/s)), ``controller.config.input_filter_bandwidth`` (1/s); then the UR
-``speedL`` arguments: TCP velocity (m/s, base frame) and acceleration (m/s^2); then the phase code."""
+ARM_COMMANDS = (
+    *(Field(f"arm.v{a}", "m/s", f"arm TCP velocity {a}, base frame (speedL)") for a in "xyz"),
+    Field("arm.acc", "m/s^2", "arm acceleration (speedL)"),
+)
+AXIS_FIELDS = tuple(f.name for f in AXIS_COMMANDS)
+ARM_FIELDS = tuple(f.name for f in ARM_COMMANDS)
+
+
+def command_fields(phases: type[IntEnum]) -> Fields:
+    """The slam controllers' command: per axis `AXIS_COMMANDS`, then `ARM_COMMANDS`, then the phase code
+    (named by `phases`)."""
+    per_axis = [Field(f"{a}.{f.name}", f.unit, f"axis {a} {f.label}") for a in AXES for f in AXIS_COMMANDS]
+    return Fields([*per_axis, *ARM_COMMANDS, Field("phase", "1", "controller phase", states_of(phases))])
 
 FINGER_SIDE = "L"   # top-down scooping: the left finger is the finger (scooping_primitives.initialize_pose)
 THUMB_SIDE = "R"    # ... and the right one the thumb, watched for the collision (simple_scoop: right_a2)
@@ -71,6 +84,9 @@ class ScoopPhase(IntEnum):
     LIFT = 3      # TCP z speed no longer negative: grasp gains, lifting lift_dist
     HOLD = 4      # lifted: arm stopped at stop_acc, grasp held
     ABORTED = 5   # no collision within the deadline / travel budget, or digits never settled: arm stopped
+
+
+COMMAND_FIELDS = command_fields(ScoopPhase)
 
 
 # --- geometry --------------------------------------------------------------------------------------------------

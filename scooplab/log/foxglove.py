@@ -8,8 +8,9 @@ They are views only: `read_trial` never reads them back.
 * `/tf` is downsampled to at most `MAX_RATE_HZ` (a viewer interpolates between transforms; 500 Hz of
   JSON would multiply the file size for no visible gain).
 * `/scene` holds one entity per body, a primitive in the body's own frame with `frame_locked` so it
-  follows `/tf`; lifetime 0 (= until replaced). It is re-sent every `SCENE_PERIOD_S` with the same ids
-  (replacing, not adding) so a viewer that seeks into the middle still finds the scene close by.
+  follows `/tf`, and one per piece of `TrialLog.scenery` (a floor), placed at its fixed pose in "world";
+  lifetime 0 (= until replaced). It is re-sent every `SCENE_PERIOD_S` with the same ids (replacing, not
+  adding) so a viewer that seeks into the middle still finds the scene close by.
 
 Field layout: https://docs.foxglove.dev/docs/visualization/message-schemas (the jsonschema files of
 github.com/foxglove/schemas); the schemas below are the subset of those definitions used here.
@@ -223,10 +224,12 @@ def tf_payloads(
 
 
 def _entity(body: Body) -> dict | None:
-    """The SceneEntity (without timestamp) drawing `body` in its own frame, or None if unknown shape."""
+    """The SceneEntity (without timestamp) drawing `body` in its own frame (scenery: at its pose in the world
+    frame), or None if its shape or pose is unusable."""
+    px, py, pz, qx, qy, qz, qw = body.pose if body.pose is not None else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
     pose = {
-        "position": {"x": 0.0, "y": 0.0, "z": 0.0},
-        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+        "position": {"x": float(px), "y": float(py), "z": float(pz)},
+        "orientation": {"x": float(qx), "y": float(qy), "z": float(qz), "w": float(qw)},
     }
     r, g, b, a = (float(c) for c in body.rgba)
     color = {"r": r, "g": g, "b": b, "a": a}
@@ -250,10 +253,10 @@ def _entity(body: Body) -> dict | None:
         )
     else:
         return None
-    if not all(math.isfinite(v) for v in [*size, r, g, b, a]):
+    if not all(math.isfinite(v) for v in [*size, r, g, b, a, px, py, pz, qx, qy, qz, qw]):
         return None
     return {
-        "frame_id": body.name,
+        "frame_id": body.name if body.pose is None else WORLD_FRAME,
         "id": body.name,
         "lifetime": {"sec": 0, "nsec": 0},
         "frame_locked": True,
@@ -267,17 +270,20 @@ def _entity(body: Body) -> dict | None:
     }
 
 
-def scene_payloads(posed: list[tuple[Body, list[int]]], log_time_ns: np.ndarray) -> tuple[np.ndarray, list[bytes]]:
+def scene_payloads(posed: list[tuple[Body, list[int]]], log_time_ns: np.ndarray,
+                   scenery: list[Body] = ()) -> tuple[np.ndarray, list[bytes]]:
     """SceneUpdate payloads, one every `SCENE_PERIOD_S` at the given candidate times.
 
     Args:
         posed: from `pose_source`.
         log_time_ns: sorted uint64 candidate times in ns (the `/tf` message times).
+        scenery: fixed bodies (`TrialLog.scenery`), drawn in the world frame at their poses.
 
     Returns:
         (the chosen log times in ns, their JSON payloads).
     """
-    entities = [e for e in (_entity(b) for b, _ in posed) if e is not None]
+    drawn = [b for b, _ in posed] + [b for b in scenery if b.pose is not None and len(b.pose) == 7]
+    entities = [e for e in (_entity(b) for b in drawn) if e is not None]
     if not entities or log_time_ns.shape[0] == 0:
         return np.zeros(0, dtype=np.uint64), []
     t = log_time_ns.astype(np.int64)

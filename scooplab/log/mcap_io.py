@@ -5,18 +5,26 @@ File content
 * Per-tick channel `<name>` -> topic `/<name>`, `cdr` messages with a `ros2msg` schema
   `scooplab/msg/<Name>` (Foxglove plots it with no extension). Payload: CDR little-endian header,
   then float64 `time_s` and one float64 per field. `time_s` is in the payload, not only in the log
-  time, because `round(time_s * 1e9) / 1e9` is not bit-exact. Field names like "ball.x" or
-  "pad_force[3]" are not ROS identifiers; they become "ball_x", "pad_force_3" in the schema, and the
-  exact names and units live in the channel metadata ("scooplab.fields", "scooplab.units").
-  log_time = publish_time = round(time_s * 1e9) ns; sequence = tick (so 0 <= tick < 2**32).
+  time, because `round(time_s * 1e9) / 1e9` is not bit-exact. The schema keeps the field names readable:
+  "ball.x" is field `x` of a nested message `ball`, "pad_force[3]" element 3 of a fixed array `float64[6]
+  pad_force`, each part a ROS 2 name ("distalL0.px" -> `distal_l0.px`), so Foxglove's message path is
+  `/truth_poses.distal_l0.px`; the payload bytes are the same flat float64s either way (`ros_paths` has the
+  rule and its fallback). The exact names, their units, labels and the names of coded values live in the
+  channel metadata ("scooplab.fields", "scooplab.units", "scooplab.labels", "scooplab.states"); a coded field
+  (a controller's `phase`) is preceded in the schema by float64 constants naming its codes (`CLOSING=1`),
+  which Foxglove shows beside the value. Files written before this (flat `pad_force_3` names, `[]` units)
+  read the same: the reader takes the names from the metadata, never from the schema.
+  log_time = publish_time = origin + round(time_s * 1e9) ns, origin = meta "log_time_origin_ns" (0 unless
+  the run used `--log-time wall`: the trial's start in Unix ns); sequence = tick (so 0 <= tick < 2**32).
 * Events -> `/events`, one `json` message each; sequence = index in `TrialLog.events`, so the list
   order survives even though messages are stored in time order.
 * `/tf` (foxglove.FrameTransforms) and `/scene` (foxglove.SceneUpdate): 3D views, see
   `scooplab.log.foxglove`; never read back.
 * Metadata "scooplab.trial" (each meta key -> json.dumps(value), plus "scooplab.crc32": CRC-32 of the
-  other items), "scooplab.geometry" ({"bodies": JSON list}); one Attachment per `TrialLog.attachments`
-  entry. Chunks are time slices across all channels; the summary indexes every chunk, metadata
-  record and attachment.
+  other items), "scooplab.geometry" ({"bodies": JSON list} and, with scenery, {"scenery": JSON list of
+  bodies with their fixed "pose"}); one Attachment per `TrialLog.attachments` entry. The Header's profile
+  is "scooplab" (`mcap_format.PROFILE` says why not "ros2"). Chunks are time slices across all channels;
+  the summary indexes every chunk, metadata record and attachment.
 
 Modules: `mcap_format` (what writer and reader share), `mcap_messages` + `mcap_assembler` +
 `mcap_write` (writing), `mcap_scan` + `mcap_read` (reading), `mcap_check` (integrity checks); this
@@ -49,11 +57,13 @@ from .mcap_format import (
     LogError,
     NotATrial,
     channel_layout,
-    ros_field_names,
+    ros_paths,
+    ros_schema,
     schema_name,
 )
 from .mcap_write import encode_trial, write_trial
 from .trial_log import TrialLog
+from .units import DIMENSIONLESS, label_of, unit_of
 
 __all__ = [
     "GEOMETRY_METADATA",
@@ -66,7 +76,8 @@ __all__ = [
     "encode_trial",
     "read_meta",
     "read_trial",
-    "ros_field_names",
+    "ros_paths",
+    "ros_schema",
     "schema_name",
     "write_trial",
 ]
@@ -146,7 +157,9 @@ def channel_frames(path: Path | str) -> dict[str, Any]:
 
     Returns:
         {channel name: DataFrame with columns tick, time_s (s), <fields...>} plus "events":
-        DataFrame with columns tick, time_s (s), kind, detail (dict).
+        DataFrame with columns tick, time_s (s), kind, detail (dict). Each channel's frame carries its units
+        in `df.attrs["units"]` ({column: unit}, "" where none was logged), its readable labels in
+        `df.attrs["labels"]` and the names of coded values in `df.attrs["states"]` ({column: {code: name}}).
 
     Raises:
         LogError: as `read_trial`.
@@ -166,6 +179,11 @@ def frames_of(log: TrialLog) -> dict[str, Any]:
         # allow_duplicates: a field may itself be called "tick" or "time_s"; keep both.
         df.insert(0, TIME_FIELD, ch.time_s, allow_duplicates=True)
         df.insert(0, "tick", ch.tick, allow_duplicates=True)
+        # In attrs, not in the columns: the frames keep their shape, and pandas carries attrs through copies,
+        # selections and arithmetic on one frame (a concat of frames with different attrs drops them).
+        df.attrs["units"] = {"tick": DIMENSIONLESS, TIME_FIELD: "s", **{f: unit_of(ch, f) for f in ch.fields}}
+        df.attrs["labels"] = {f: label_of(ch, f) for f in ch.fields}
+        df.attrs["states"] = {f: dict(codes) for f, codes in ch.states.items()}
         frames[name] = df
     frames["events"] = pd.DataFrame(
         {

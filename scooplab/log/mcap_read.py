@@ -60,6 +60,8 @@ class _ChannelInfo:
     name: str = ""
     fields: tuple[str, ...] = ()
     units: tuple[str, ...] = ()
+    labels: tuple[str, ...] = ()
+    states: dict[str, dict[int, str]] = field(default_factory=dict)
     seq: list[np.ndarray] = field(default_factory=list)
     floats: list[np.ndarray] = field(default_factory=list)
     events: list[tuple[int, bytes]] = field(default_factory=list)
@@ -73,8 +75,22 @@ class _ChannelInfo:
         if channel.message_encoding != "cdr":
             raise CorruptMcap(f"channel {channel.topic} is not cdr-encoded")
         fields = tuple(str(f) for f in json.loads(meta["scooplab.fields"]))
-        units = tuple(str(u) for u in json.loads(meta.get("scooplab.units", "[]")))
-        return cls("channel", meta.get("scooplab.channel", channel.topic.lstrip("/")), fields, units)
+        units = _per_field(channel, meta, "scooplab.units", len(fields))
+        labels = _per_field(channel, meta, "scooplab.labels", len(fields))
+        states = json.loads(meta.get("scooplab.states", "{}"))
+        if not isinstance(states, dict) or not set(states) <= set(fields) or not all(
+                isinstance(v, dict) for v in states.values()):
+            raise CorruptMcap(f"channel {channel.topic}: scooplab.states is not {{field: {{code: name}}}}")
+        states = {f: {int(c): str(n) for c, n in codes.items()} for f, codes in states.items()}
+        return cls("channel", meta.get("scooplab.channel", channel.topic.lstrip("/")), fields, units, labels, states)
+
+
+def _per_field(channel: Channel, meta: dict[str, str], key: str, n: int) -> tuple[str, ...]:
+    """A JSON list of one string per field in the channel metadata (`[]` or absent: none declared)."""
+    values = json.loads(meta.get(key, "[]"))
+    if not isinstance(values, list) or (values and len(values) != n):
+        raise CorruptMcap(f"channel {channel.topic}: {key} is not a list of one string per field")
+    return tuple(str(v) for v in values)
 
 
 @dataclass
@@ -204,10 +220,15 @@ def load(path: Path | str) -> tuple[DataScan, Summary | None]:
 def build_log(scan: DataScan) -> TrialLog:
     """The TrialLog from a decoding `scan_data` pass."""
     meta = decode_meta(scan.metadata)
-    geometry = []
+    geometry, scenery = [], []
     if GEOMETRY_METADATA in scan.metadata:
         for b in json.loads(scan.metadata[GEOMETRY_METADATA].get("bodies", "[]")):
             geometry.append(Body(str(b["name"]), str(b["shape"]), tuple(b["size"]), tuple(b["rgba"])))
+        for b in json.loads(scan.metadata[GEOMETRY_METADATA].get("scenery", "[]")):
+            pose = tuple(float(v) for v in b["pose"])
+            if len(pose) != 7:
+                raise CorruptMcap(f"scenery body {b['name']!r}: a pose has 7 numbers")
+            scenery.append(Body(str(b["name"]), str(b["shape"]), tuple(b["size"]), tuple(b["rgba"]), pose))
     channels: dict[str, LogChannel] = {}
     events: list[tuple[int, bytes]] = []
     for cid in sorted(scan.infos):
@@ -228,12 +249,15 @@ def build_log(scan: DataScan) -> TrialLog:
             time_s=np.ascontiguousarray(floats[:, 0]),
             values=np.ascontiguousarray(floats[:, 1:]),
             units=info.units,
+            labels=info.labels,
+            states=info.states,
         )
     evs = []
     for _, payload in sorted(events, key=lambda e: e[0]):
         d = json.loads(payload)
         evs.append(Event(tick=int(d["tick"]), time_s=float(d["time_s"]), kind=str(d["kind"]), detail=d["detail"]))
-    return TrialLog(meta=meta, channels=channels, events=evs, geometry=geometry, attachments=scan.attachments)
+    return TrialLog(meta=meta, channels=channels, events=evs, geometry=geometry, attachments=scan.attachments,
+                    scenery=scenery)
 
 
 def read_meta_only(path: Path | str) -> dict[str, Any]:

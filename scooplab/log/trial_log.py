@@ -11,7 +11,9 @@ Conventions
 * Frames: world frame, z up, metres, quaternions (x, y, z, w).
 * Body poses for drawing live in a channel (by default "truth_poses") with fields
   `<body>.px, <body>.py, <body>.pz, <body>.qx, <body>.qy, <body>.qz, <body>.qw` for each body named in
-  `geometry`.
+  `geometry` (units: `scooplab.log.units.POSE_UNITS`). Bodies that never move (a floor) are `scenery`, each
+  with its fixed world pose, and have no pose fields.
+* Units, labels and state names of the fields: `scooplab.log.units`.
 """
 
 from __future__ import annotations
@@ -29,11 +31,14 @@ class Channel:
     """One sampled channel: `values[i, j]` is field `fields[j]` at control tick `tick[i]`.
 
     Attributes:
-        fields: field names, e.g. ("ball.x", "ball.vx"); units go in the name or `units`.
+        fields: field names, e.g. ("ball.x", "ball.vx").
         tick: int64 array (n,), strictly increasing control ticks.
         time_s: float64 array (n,), simulated time of each sample in seconds.
         values: float64 array (n, len(fields)).
-        units: optional unit string per field ("m", "N", "rad", "" ...).
+        units: one unit string per field ("m", "N", "turns", "1"; see `scooplab.log.units`), or () if none
+            were declared.
+        labels: one readable label per field ("" = the name says it), or ().
+        states: {field: {code: name}} for coded fields such as a controller's phase.
     """
 
     fields: tuple[str, ...]
@@ -41,6 +46,8 @@ class Channel:
     time_s: np.ndarray
     values: np.ndarray
     units: tuple[str, ...] = ()
+    labels: tuple[str, ...] = ()
+    states: dict[str, dict[int, str]] = field(default_factory=dict)
 
     def column(self, name: str) -> np.ndarray:
         """The samples of one field, as a float64 view of length n."""
@@ -72,12 +79,15 @@ class Body:
         shape: "sphere" (size = [radius]), "box" (size = [x, y, z] full extents) or
             "cylinder" (size = [radius, length along z]); metres.
         rgba: colour, 0..1 each.
+        pose: for scenery only: its fixed world pose (px, py, pz in m, qx, qy, qz, qw); None for a body
+            posed by the pose channel.
     """
 
     name: str
     shape: str
     size: tuple[float, ...]
     rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
+    pose: tuple[float, ...] | None = None
 
 
 @dataclass
@@ -91,8 +101,9 @@ class TrialLog:
             physics_timestep_s, scooplab_version, git_revision, packages (dict), wall_time_s.
         channels: name -> Channel, e.g. "obs", "cmd", "truth", "truth_poses".
         events: in time order.
-        geometry: bodies to draw (see `Body`).
+        geometry: bodies to draw, posed by the pose channel (see `Body`).
         attachments: name -> bytes, e.g. {"protocol.toml": b"..."}.
+        scenery: bodies to draw that never move (a floor), each with its `pose`; drawing only.
     """
 
     meta: dict[str, Any]
@@ -100,6 +111,7 @@ class TrialLog:
     events: list[Event] = field(default_factory=list)
     geometry: list[Body] = field(default_factory=list)
     attachments: dict[str, bytes] = field(default_factory=dict)
+    scenery: list[Body] = field(default_factory=list)
 
     @property
     def trial_id(self) -> str:

@@ -107,7 +107,8 @@ def run_trial(protocol: Protocol, spec: TrialSpec) -> TrialLog:
     if rec is not None:
         rec.event(tick, "outcome", {"outcome": verdict[0], "reason": verdict[1]})
     meta = trial_meta(protocol, spec, params, drawn, verdict, tick)
-    log = rec.finish(meta, bodies, {"protocol.toml": protocol.text})
+    scenery = plant.scenery() if bodies and hasattr(plant, "scenery") else []  # what never moves (a floor), drawn
+    log = rec.finish(meta, bodies, {"protocol.toml": protocol.text}, scenery)
     meta.update(summarise(log))
     meta["wall_time_s"] = time.perf_counter() - wall0
     return log

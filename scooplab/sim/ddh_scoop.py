@@ -11,28 +11,23 @@ prescoop fingertips start ``start_height_m`` above the table, the digits at thei
 same formula as ``scooplab.controllers.scooping.prescoop_points``), and the object lies where the script
 expects it: its centre ``finger_offset = F_dist - L / 2`` short of the finger's prescoop point.
 
-Observation (dict, control rate):
+Channels (each field's unit and label are declared once, in `OBS_FIELDS`, `TRUTH_FIELDS` and the controllers'
+`COMMAND_FIELDS`; `scooplab.log.units`). Units on the hand are the ODrive's own (turns, turns/s, ...).
 
-| field | unit | meaning |
-|---|---|---|
-| t | s | time since reset |
-| {L0,L1,R0,R1}.pos | turns | ODrive encoder.pos_estimate through the rig calibration (the board's PLL) |
-| {L0,L1,R0,R1}.vel | turns/s | ODrive encoder.vel_estimate (the PLL's; exact joint state: encoder_model) |
-| tcp.x, tcp.y, tcp.z | m | gripper-frame origin (between the motor axes), world |
-| tcp.vx, tcp.vy, tcp.vz | m/s | its velocity, world |
-
-Command (dict): per axis ``{axis}.input_pos`` (turns), ``.pos_gain`` ((turn/s)/turn), ``.vel_gain``
-(Nm/(turn/s)), ``.bandwidth`` (input_filter_bandwidth, 1/s); ``arm.vx/vy/vz`` (m/s) and ``arm.acc`` (m/s^2)
-as speedl; ``phase`` is logged only.
-
-Ground truth (dict): ``TRUTH_FIELDS``: object pose (obj.x/y/z m, obj.qx..qw) and velocity (m/s), obj_table /
-obj_finger / obj_thumb (1 when touching the table, the finger L, the thumb R), obj_between (1 when the object's
-centre lies inside the quadrilateral distal joint L - tip L - tip R - distal joint R, in the hand's plane; a
-fingertip pinch holds it at the tips, outside), obj_pinched (1 when touching both digits and not the table),
-obj_force (N: the digits' total normal force on the object, mean over the last ``break_window_s``), broken
-(1 once that mean exceeded the object's break force; latched, also appended to ``events``; the first tick the
-object is pinched off the table is the event ``object_pinched``), tip positions
-(tipL.x/z, tipR.x/z, m, world), axis_errors (ODrive axes in error, e.g. overspeed), loop_err (m).
+* Observation (`OBS_FIELDS`, control rate): time since reset; per axis (L0, L1, R0, R1) ODrive
+  encoder.pos_estimate through the rig calibration (the board's PLL) and encoder.vel_estimate (the PLL's;
+  exact joint state: encoder_model); the gripper-frame origin (between the motor axes) and its velocity, world.
+* Command (`scooplab.controllers.scooping.COMMAND_FIELDS`): per axis the ODrive set point and gains
+  (input_pos, pos_gain, vel_gain, input_filter_bandwidth), the arm's speedl velocity and acceleration, and the
+  phase (logged only).
+* Ground truth (`TRUTH_FIELDS`): the object's pose and velocity; obj_table / obj_finger / obj_thumb (touching
+  the table, the finger L, the thumb R), obj_between (the object's centre inside the quadrilateral distal
+  joint L - tip L - tip R - distal joint R, in the hand's plane; a fingertip pinch holds it at the tips,
+  outside), obj_pinched (touching both digits and not the table), obj_force (the digits' total normal force on
+  the object, mean over the last ``break_window_s``), broken (once that mean exceeded the object's break force;
+  latched, also appended to ``events``; the first tick the object is pinched off the table is the event
+  ``object_pinched``), the fingertips' positions (world), axis_errors (ODrive axes in error, e.g. overspeed),
+  loop_err (the five-bar loops' closure error).
 """
 
 from __future__ import annotations
@@ -43,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from scooplab.log.trial_log import Body
+from scooplab.log.units import Field, Fields
 from scooplab.params import Param
 from scooplab.robots import ddh
 from scooplab.sim import scoop_objects as O
@@ -82,11 +78,26 @@ PARAMS: dict[str, Param] = {
     **HAND_PARAMS,
 }
 
-OBS_FIELDS = (("t",) + tuple(f"{a}.{k}" for a in AXIS_ORDER for k in ("pos", "vel"))
-              + ("tcp.x", "tcp.y", "tcp.z", "tcp.vx", "tcp.vy", "tcp.vz"))
-TRUTH_FIELDS = ("obj.x", "obj.y", "obj.z", "obj.qx", "obj.qy", "obj.qz", "obj.qw", "obj.vx", "obj.vy", "obj.vz",
-                "obj_table", "obj_finger", "obj_thumb", "obj_between", "obj_pinched", "obj_force", "broken",
-                "tipL.x", "tipL.z", "tipR.x", "tipR.z", "axis_errors", "loop_err")
+OBS_FIELDS = Fields([
+    Field("t", "s", "time since reset"),
+    *(f for a in AXIS_ORDER for f in (Field(f"{a}.pos", "turns", f"axis {a} position (encoder.pos_estimate)"),
+                                      Field(f"{a}.vel", "turns/s", f"axis {a} velocity (encoder.vel_estimate)"))),
+    *(Field(f"tcp.{a}", "m", f"gripper origin {a}, world") for a in "xyz"),
+    *(Field(f"tcp.v{a}", "m/s", f"gripper origin velocity {a}, world") for a in "xyz"),
+])
+TRUTH_FIELDS = Fields([
+    *(Field(f"obj.{a}", "m", f"object {a}, world") for a in "xyz"),
+    *(Field(f"obj.q{a}", "1", f"object orientation q{a}, world") for a in "xyzw"),
+    *(Field(f"obj.v{a}", "m/s", f"object velocity {a}, world") for a in "xyz"),
+    *(Field(f"obj_{k}", "1", f"object {what} (0/1)") for k, what in (
+        ("table", "on the table"), ("finger", "touching the finger L"), ("thumb", "touching the thumb R"),
+        ("between", "between the digits"), ("pinched", "pinched off the table"))),
+    Field("obj_force", "N", "digits' normal force on the object (windowed mean)"),
+    Field("broken", "1", "object broken (0/1, latched)"),
+    *(Field(f"tip{side}.{a}", "m", f"fingertip {side} {a}, world") for side in "LR" for a in "xz"),
+    Field("axis_errors", "1", "ODrive axes in error (count)"),
+    Field("loop_err", "m", "five-bar loop closure error"),
+])
 
 
 def _param(P: dict[str, Any], name: str):

@@ -10,24 +10,19 @@ the hand; the carriage is a position controller commanded by a service call (a n
 Contacts are as the authors' Gazebo 9 / ODE had them by default: no restitution, and the hand pushes the ball
 out at no more than ODE's max_vel (`contact_max_vel_m_s`): near-plastic impacts.
 
-Observation (dict, control rate; gripper frame = world translated by carriage and lift, see
-`scooplab.robots.tactile_gripper`):
+Channels (each field's unit and label are declared once, in `OBS_FIELDS`, `TRUTH_FIELDS` and the controllers'
+`COMMAND_FIELDS`; `scooplab.log.units`):
 
-| field | unit | meaning |
-|---|---|---|
-| t | s | time since the ball was released |
-| ball_est.x, ball_est.y | m | tracked ball centre, gripper frame, with tracking noise and latency |
-| pad_force[0..5] | N | normal force per pad (left proximal..distal, right ...), delayed by the tactile latency |
-| carriage_y, lift_z | m | actuator positions, world |
-| q[0..5] | rad | finger joint angles, positive closing |
-| tau[0..5] | N m | finger joint actuator torques |
-
-Command (dict): close_left, close_right (0 or 1), carriage_y_target (m, world), lift_z_target (m, above the
-rest height), phase (controller phase code, logged only).
-
-Ground truth (dict): ball.x/y/z (m, world), ball.vx/vy/vz (m/s), gripper.y/z (m, world: palm centre),
-ball_ground (1 if touching the ground), ball_gripper (1 if touching any gripper part), contact_pads (number of
-pads touching).
+* Observation (`OBS_FIELDS`, control rate; gripper frame = world translated by carriage and lift, see
+  `scooplab.robots.tactile_gripper`): time since the ball was released; the tracked ball centre in the gripper
+  frame, with tracking noise and latency; each pad's normal force (left proximal, middle, distal, then right),
+  delayed by the tactile latency; the carriage's world y and the lift above its rest height; each finger
+  joint's angle (positive closing) and actuator torque, in the pads' order.
+* Command (`scooplab.controllers.grasp_sequence.COMMAND_FIELDS`): close each finger (0 or 1), the carriage's
+  target (world y), the lift's target (above the rest height), the controller's phase (logged only).
+* Ground truth (`TRUTH_FIELDS`): the ball's position and velocity and the palm centre's y and z, world;
+  whether the ball touches the ground, whether it touches any gripper part, how many pads touch it.
+* Scenery (`scenery()`): the ground, drawn as a floor in the viewers.
 """
 
 from __future__ import annotations
@@ -38,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from scooplab.log.trial_log import Body
+from scooplab.log.units import Field, Fields
 from scooplab.params import Param
 from scooplab.robots import tactile_gripper as G
 from scooplab.sim.physics import SimPlant, configure
@@ -140,14 +136,29 @@ _PAD_NAMES = tuple(f"pad_{f}{k}" for f in ("l", "r") for k in range(G.N_PHALANGE
 _PHALANX_NAMES = tuple(f"phalanx_{f}{k}" for f in ("l", "r") for k in range(G.N_PHALANGES))
 
 
-def _fields(prefix: str, n: int) -> tuple[str, ...]:
-    return tuple(f"{prefix}[{i}]" for i in range(n))
+# pads, joints and torques are indexed in this order: left proximal .. distal, then right
+_DIGITS = tuple(f"{finger} {phalanx}" for finger in G.FINGERS for phalanx in ("proximal", "middle", "distal"))
 
-
-OBS_FIELDS = (("t", "ball_est.x", "ball_est.y") + _fields("pad_force", 6) + ("carriage_y", "lift_z")
-              + _fields("q", 6) + _fields("tau", 6))
-TRUTH_FIELDS = ("ball.x", "ball.y", "ball.z", "ball.vx", "ball.vy", "ball.vz", "gripper.y", "gripper.z",
-                "ball_ground", "ball_gripper", "contact_pads")
+OBS_FIELDS = Fields([
+    Field("t", "s", "time since the ball was released"),
+    *(Field(f"ball_est.{a}", "m", f"tracked ball {a}, gripper frame") for a in "xy"),
+    *(Field(f"pad_force[{i}]", "N", f"pad force, {d}") for i, d in enumerate(_DIGITS)),
+    Field("carriage_y", "m", "carriage position, world y"),
+    Field("lift_z", "m", "lift above its rest height"),
+    *(Field(f"q[{i}]", "rad", f"joint angle, {d}") for i, d in enumerate(_DIGITS)),
+    *(Field(f"tau[{i}]", "N m", f"joint torque, {d}") for i, d in enumerate(_DIGITS)),
+])
+TRUTH_FIELDS = Fields([
+    *(Field(f"ball.{a}", "m", f"ball {a}, world") for a in "xyz"),
+    *(Field(f"ball.v{a}", "m/s", f"ball velocity {a}, world") for a in "xyz"),
+    *(Field(f"gripper.{a}", "m", f"palm centre {a}, world") for a in "yz"),
+    Field("ball_ground", "1", "ball on the ground (0/1)"),
+    Field("ball_gripper", "1", "ball touching the gripper (0/1)"),
+    Field("contact_pads", "1", "pads touching the ball (count)"),
+])
+FLOOR_RGBA = (0.22, 0.42, 0.3, 1.0)  # billiard cloth
+FLOOR_THICKNESS_M = 0.002  # drawn only: its top face is the physics' ground plane z = 0
+FLOOR_MARGIN_M = 0.15  # floor drawn this far beyond the gripper's back and the ball's start
 
 
 class TactileBallPlant(SimPlant):
@@ -448,6 +459,14 @@ class TactileBallPlant(SimPlant):
             out.append(Body(name, "box", (G.PAD_LENGTH_FRACTION * length, G.PAD_THICKNESS_M, G.PAD_HEIGHT_M),
                             (0.9, 0.3, 0.3, 1.0)))
         return out
+
+    def scenery(self) -> list[Body]:
+        """What never moves, to draw: the ground under the ball's path and the gripper (its top face at z = 0)."""
+        x_max = self.params["spawn_distance_m"] + 2 * self.radius + FLOOR_MARGIN_M
+        x_min = -G.PALM_SIZE_M[0] - FLOOR_MARGIN_M
+        half_y = 0.5 * G.PALM_SIZE_M[1] + 0.1 + FLOOR_MARGIN_M
+        pose = (0.5 * (x_min + x_max), 0.0, -0.5 * FLOOR_THICKNESS_M, 0.0, 0.0, 0.0, 1.0)
+        return [Body("ground", "box", (x_max - x_min, 2 * half_y, FLOOR_THICKNESS_M), FLOOR_RGBA, pose)]
 
     def poses(self) -> list[float]:
         """World poses (px, py, pz, qx, qy, qz, qw) of `bodies()`, flattened."""
