@@ -69,10 +69,13 @@ def main():
                    "a local Ray.")
 @click.option("--report/--no-report", default=True, show_default=True,
               help="Print the report when the run is complete.")
+@click.option("--log-time", type=click.Choice(["relative", "wall"]), default="relative", show_default=True,
+              help="MCAP log times: relative (each trial from 0) or wall (from the trial's start, Unix time, so "
+                   "Foxglove shows the date; recorded in the trial's metadata). The trials' data is the same.")
 @click.option("--set", "assignments", multiple=True, metavar="NAME=VALUE",
               help="Set a declared parameter for this run (repeatable; VALUE as in TOML, or a plain word). The "
                    "derived protocol, not the file, is what the trials carry.")
-def run(protocol, run_dir, workers, reps, rerun, executor, address, report, assignments):
+def run(protocol, run_dir, workers, reps, rerun, executor, address, report, log_time, assignments):
     """Run every trial of PROTOCOL (default: the embedded quick paper B protocol).
 
     Each finished trial is RUN_DIR/trials/<trial-id>.mcap (+ .rrd with --rerun). Running the same command on
@@ -83,6 +86,7 @@ def run(protocol, run_dir, workers, reps, rerun, executor, address, report, assi
       scooplab run protocols/tactile/table1.toml -o runs/t1 -j 2 --rerun failures
       scooplab run protocols/tactile/table1.toml -o runs/t1 --executor ray --address ray://head:10001
       scooplab run protocols/tactile/quick.toml --set pad_friction=0.8 --set hold_s=0.5
+      scooplab run protocols/tactile/quick.toml --log-time wall      # Foxglove's timeline shows the date
     """
     from scooplab.runner import pool
     from scooplab.runner.run_dir import RunDirError, default_run_dir
@@ -94,7 +98,7 @@ def run(protocol, run_dir, workers, reps, rerun, executor, address, report, assi
     progress = _Progress()
     try:
         result = pool.run(proto, run_dir, workers=workers, reps=reps, rerun=rerun, executor=executor,
-                          address=address, on_start=progress.start, on_progress=progress.update)
+                          address=address, on_start=progress.start, on_progress=progress.update, log_time=log_time)
     except (RunDirError, pool.ExecutorError) as e:
         _fail(str(e))
     except OSError as e:

@@ -3,7 +3,7 @@
 Every declared field has a unit, and the units reach the MCAP channel metadata, the read-back log and the
 DataFrames; the ROS 2 schemas keep the field names readable (nested messages, fixed arrays) and the official
 ros2 decoder reads every message to the same values; `phase` carries its names; paper B's scene has a floor;
-an origin in the trial's meta moves only the MCAP log times.
+`--log-time wall` moves only the MCAP log times.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import json
 import pickle
 import shutil
 import subprocess
+import time
 from pathlib import Path
 
 import jsonschema
@@ -27,6 +28,7 @@ from scooplab.log.mcap_io import (
     channel_frames,
     check_trial,
     encode_trial,
+    read_meta,
     read_trial,
     ros_paths,
     write_trial,
@@ -34,6 +36,8 @@ from scooplab.log.mcap_io import (
 from scooplab.log.trial_log import Channel, TrialLog
 from scooplab.log.units import POSE_UNITS, Field, Fields, label_of, unit_of
 from scooplab.protocol import load
+from scooplab.replay import replay
+from scooplab.runner import pool
 from scooplab.runner.trial import run_trial
 from tests.mcap_samples import assert_same_log, make_log
 
@@ -366,6 +370,48 @@ def test_unrepresentable_declarations_and_origins_are_refused(tmp_path, broken):
 
 
 # ---------------------------------------------------------------------------------------- --log-time wall
+
+
+def _log_times(path: Path) -> dict[tuple[str, int], int]:
+    with open(path, "rb") as f:
+        return {(c.topic, m.sequence): m.log_time for _, c, m in make_reader(f).iter_messages(log_time_order=False)}
+
+
+def test_wall_log_time_moves_only_the_log_times(tmp_path):
+    protocol = load(PROTOCOLS["B"])
+    with pytest.raises(ValueError, match="log_time"):
+        pool.run(protocol, tmp_path / "x", log_time="utc")
+    pool.run(protocol, tmp_path / "rel", workers=1)
+    before = time.time_ns()
+    result = pool.run(protocol, tmp_path / "wall", workers=2, log_time="wall")  # another worker count too
+    after = time.time_ns()
+    assert result.counts and not result.interrupted
+    for spec in protocol.trials():
+        rel = tmp_path / "rel" / "trials" / f"{spec.trial_id}.mcap"
+        wall = tmp_path / "wall" / "trials" / f"{spec.trial_id}.mcap"
+        a, b = read_trial(rel), read_trial(wall)
+        origin = b.meta[fmt.LOG_TIME_ORIGIN_KEY]
+        assert fmt.LOG_TIME_ORIGIN_KEY not in a.meta and before <= origin <= after
+        strip = lambda m: {k: v for k, v in m.items() if k not in ("wall_time_s", fmt.LOG_TIME_ORIGIN_KEY)}  # noqa: E731
+        assert strip(a.meta) == strip(b.meta)
+        b.meta = a.meta
+        assert_same_log(a, b)  # channels bit for bit, events, geometry, attachments
+        assert a.scenery == b.scenery
+        times_a, times_b = _log_times(rel), _log_times(wall)
+        assert times_a.keys() == times_b.keys()
+        assert all(times_b[k] == t + origin for k, t in times_a.items())
+        with open(wall, "rb") as f:
+            reader = make_reader(f)
+            assert reader.get_summary().statistics.message_start_time == origin
+            tf = [(m.log_time, json.loads(m.data)) for _, _, m in reader.iter_messages(topics=["/tf"])]
+        stamp = tf[-1][1]["transforms"][0]["timestamp"]
+        assert stamp["sec"] * 10**9 + stamp["nsec"] == tf[-1][0]  # Foxglove looks transforms up by them
+        assert check_trial(wall) == check_trial(wall, deep=False) == (True, "")
+        assert read_meta(wall)[fmt.LOG_TIME_ORIGIN_KEY] == origin
+    verdicts = replay(wall, resim=True)
+    assert all(v.ok for v in verdicts), [v.detail for v in verdicts]
+    again = pool.run(protocol, tmp_path / "wall", workers=1, log_time="wall")  # resume: all finished, kept
+    assert again.already_done == again.total == len(protocol.trials()) and not again.counts
 
 
 def test_encode_offsets_every_log_time_by_the_origin():

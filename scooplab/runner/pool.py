@@ -14,6 +14,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -26,6 +27,10 @@ from scooplab.protocol import Protocol, TrialSpec, loads
 from scooplab.runner import run_dir as rd
 
 RERUN_MODES = ("all", "failures", "none")
+# MCAP log times: "relative" (the trial's time_s from 0) or "wall" (anchored at the trial's start, Unix time, so
+# viewers show the date). Only the files' log/publish times differ; the trial's data does not.
+LOG_TIME_MODES = ("relative", "wall")
+RELATIVE = "relative"
 EXECUTORS = ("local", "ray")
 UNWRITTEN = "unwritten"  # a trial whose file could not be committed: not finished, re-run on resume
 MAX_UNWRITTEN = 5        # this many in a row (a full disk, a vanished RUN_DIR) stops the run
@@ -56,12 +61,15 @@ class ExecutorLost(Exception):
     """The executor failed during the run (a worker process died, the cluster went away); one line."""
 
 
-def run_and_record(protocol: Protocol, spec: TrialSpec, rerun: str, rrd_path: Path):
+def run_and_record(protocol: Protocol, spec: TrialSpec, rerun: str, rrd_path: Path, log_time: str = RELATIVE):
     """Run one trial, write its Rerun recording to `rrd_path` if `rerun` asks for one, return its TrialLog
-    (with "rerun_error" in its meta if the recording failed: the viewer file is optional, the MCAP the record)."""
+    (with "rerun_error" in its meta if the recording failed: the viewer file is optional, the MCAP the record).
+    With `log_time` "wall" its meta gets the trial's start (`anchor_log_time`)."""
     from scooplab.runner.trial import run_trial
 
+    started_ns = time.time_ns()
     log = run_trial(protocol, spec)
+    anchor_log_time(log, log_time, started_ns)
     if rerun == "all" or (rerun == "failures" and log.meta["outcome"] != "success"):
         try:
             from scooplab.log.rerun_io import write_rrd
@@ -72,6 +80,15 @@ def run_and_record(protocol: Protocol, spec: TrialSpec, rerun: str, rrd_path: Pa
     return log
 
 
+def anchor_log_time(log, log_time: str, started_ns: int) -> None:
+    """With `log_time` "wall", record `started_ns` (the trial's start, Unix ns) in the meta as the MCAP files'
+    log time origin (`scooplab.log.mcap_format.LOG_TIME_ORIGIN_KEY`); "relative" leaves the meta as it is."""
+    if log_time == "wall":
+        from scooplab.log.mcap_format import LOG_TIME_ORIGIN_KEY  # here: a worker may run an older writer
+
+        log.meta[LOG_TIME_ORIGIN_KEY] = int(started_ns)
+
+
 def summary(log) -> dict:
     """What a worker reports to the driver: {"trial_id", "outcome", "reason", "wall_time_s"}."""
     m = log.meta
@@ -79,11 +96,11 @@ def summary(log) -> dict:
             "wall_time_s": m["wall_time_s"]}
 
 
-def execute_trial(protocol: Protocol, spec: TrialSpec, run_dir: Path, rerun: str) -> dict:
+def execute_trial(protocol: Protocol, spec: TrialSpec, run_dir: Path, rerun: str, log_time: str = RELATIVE) -> dict:
     """Run one trial and commit its files (a local worker, which sees RUN_DIR). Returns its `summary`."""
     from scooplab.log.mcap_io import write_trial
 
-    log = run_and_record(protocol, spec, rerun, rd.trial_path(run_dir, spec.trial_id, ".rrd"))
+    log = run_and_record(protocol, spec, rerun, rd.trial_path(run_dir, spec.trial_id, ".rrd"), log_time)
     write_trial(rd.trial_path(run_dir, spec.trial_id), log)  # last: its presence means "finished"
     return summary(log)
 
@@ -100,10 +117,10 @@ def commit(run_dir: Path, trial_id: str, mcap: bytes, rrd: bytes | None) -> None
 _WORKER: dict = {}
 
 
-def _init_worker(text: bytes, path: str, run_dir: str, rerun: str, driver_pid: int) -> None:
+def _init_worker(text: bytes, path: str, run_dir: str, rerun: str, driver_pid: int, log_time: str = RELATIVE) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver handles Ctrl-C
     _exit_with(driver_pid)
-    _WORKER.update(protocol=loads(text, path), run_dir=Path(run_dir), rerun=rerun)
+    _WORKER.update(protocol=loads(text, path), run_dir=Path(run_dir), rerun=rerun, log_time=log_time)
 
 
 def _exit_with(driver_pid: int) -> None:
@@ -140,16 +157,18 @@ def _exit_with(driver_pid: int) -> None:
 
 def _work(spec: TrialSpec) -> dict:
     try:
-        return execute_trial(_WORKER["protocol"], spec, _WORKER["run_dir"], _WORKER["rerun"])
+        return execute_trial(_WORKER["protocol"], spec, _WORKER["run_dir"], _WORKER["rerun"],
+                             _WORKER.get("log_time", RELATIVE))
     except (OSError, LogError) as e:  # the trial ran but its file could not be committed (disk full ...):
         return _unwritten(spec, e)    # told as text (an exception the driver fails to unpickle breaks the pool)
 
 
-def _in_process(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str) -> Iterator[dict]:
+def _in_process(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str,
+                log_time: str = RELATIVE) -> Iterator[dict]:
     try:
         for spec in todo:
             try:
-                yield execute_trial(protocol, spec, run_dir, rerun)
+                yield execute_trial(protocol, spec, run_dir, rerun, log_time)
             except (OSError, LogError) as e:  # the trial ran but its file could not be committed
                 yield {"trial_id": spec.trial_id, "outcome": UNWRITTEN, "reason": f"{type(e).__name__}: {e}"}
     finally:  # the run is over (or stopped): a rig's arm is stopped and its boards disarmed, its emulator ended
@@ -158,12 +177,14 @@ def _in_process(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun:
         close_plants()
 
 
-def _new_pool(ctx, workers: int, protocol: Protocol, run_dir: Path, rerun: str) -> ProcessPoolExecutor:
+def _new_pool(ctx, workers: int, protocol: Protocol, run_dir: Path, rerun: str,
+              log_time: str = RELATIVE) -> ProcessPoolExecutor:
     # a worker writing Rerun recordings grows by ~7 kB per recording (the SDK's own state; measured 0.5 % over
     # 150): it is replaced after RECYCLE_EVERY trials, ~0.2 s each time; without recordings a worker stays flat
     recycle = RECYCLE_EVERY if rerun != "none" else None
     return ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, max_tasks_per_child=recycle,
-                               initargs=(protocol.text, str(protocol.path), str(run_dir), rerun, os.getpid()))
+                               initargs=(protocol.text, str(protocol.path), str(run_dir), rerun, os.getpid(),
+                                         log_time))
 
 
 def _unwritten(spec: TrialSpec, e: Exception) -> dict:
@@ -171,8 +192,8 @@ def _unwritten(spec: TrialSpec, e: Exception) -> dict:
     return {"trial_id": spec.trial_id, "outcome": UNWRITTEN, "reason": f"{type(e).__name__}: {e}"}
 
 
-def _pooled(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str, workers: int
-            ) -> Iterator[dict]:
+def _pooled(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str, workers: int,
+            log_time: str = RELATIVE) -> Iterator[dict]:
     """The local process pool. A worker that dies (a segfault, os._exit, the OOM killer) breaks the pool and
     fails every trial then in flight: those are run again one at a time (`_isolated`), which tells the trial
     that kills its worker from those that died with it, then a fresh pool takes the rest."""
@@ -184,7 +205,7 @@ def _pooled(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str
     deaths: list[str] = []
     while True:
         broken: list[TrialSpec] = []  # the trials in flight when a worker died
-        with _new_pool(ctx, workers, protocol, run_dir, rerun) as pool:
+        with _new_pool(ctx, workers, protocol, run_dir, rerun, log_time) as pool:
             running: dict = {}
 
             def refill(pool=pool, running=running, broken=broken):
@@ -223,17 +244,17 @@ def _pooled(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str
         if not broken:
             return
         rd.clear_partials(run_dir)  # what the dead pool's workers were writing (none of them runs now)
-        yield from _isolated(ctx, protocol, broken, run_dir, rerun, deaths)
+        yield from _isolated(ctx, protocol, broken, run_dir, rerun, deaths, log_time)
 
 
-def _isolated(ctx, protocol: Protocol, specs: list[TrialSpec], run_dir: Path, rerun: str, deaths: list[str]
-              ) -> Iterator[dict]:
+def _isolated(ctx, protocol: Protocol, specs: list[TrialSpec], run_dir: Path, rerun: str, deaths: list[str],
+              log_time: str = RELATIVE) -> Iterator[dict]:
     """Run `specs` one at a time in a one-worker pool. A trial whose worker dies again is recorded as an error
     (`_record_death`) and the worker replaced; MAX_WORKER_DEATHS such trials in one run stop it (ExecutorLost)."""
     specs = list(specs)
     while specs:
         died = None
-        with _new_pool(ctx, 1, protocol, run_dir, rerun) as pool:
+        with _new_pool(ctx, 1, protocol, run_dir, rerun, log_time) as pool:
             try:
                 pid = pool.submit(os.getpid).result()
             except BrokenProcessPool:
@@ -252,7 +273,7 @@ def _isolated(ctx, protocol: Protocol, specs: list[TrialSpec], run_dir: Path, re
                     yield _unwritten(spec, e)
         if died is not None:
             deaths.append(died[0].trial_id)
-            yield _record_death(protocol, died[0], run_dir, died[1])
+            yield _record_death(protocol, died[0], run_dir, died[1], log_time)
             if len(deaths) >= MAX_WORKER_DEATHS:
                 raise ExecutorLost(f"stopped: {len(deaths)} trial(s) killed their worker process "
                                    f"({', '.join(deaths)}; each recorded as an error)")
@@ -279,21 +300,26 @@ def _exit_status(pool: ProcessPoolExecutor, pid: int) -> str:
     return f"exit code {code}"
 
 
-def _record_death(protocol: Protocol, spec: TrialSpec, run_dir: Path, how: str) -> dict:
+def _record_death(protocol: Protocol, spec: TrialSpec, run_dir: Path, how: str, log_time: str = RELATIVE) -> dict:
     """Commit an error log for a trial that killed its worker twice (in the pool, then alone): the trial is
     finished, with outcome "error" and the reason, and the run goes on without it."""
     return record_crash(protocol, spec, run_dir,
-                        f"the worker process died running this trial ({how}), in the pool and again alone")
+                        f"the worker process died running this trial ({how}), in the pool and again alone",
+                        log_time=log_time)
 
 
-def record_crash(protocol: Protocol, spec: TrialSpec, run_dir: Path, reason: str, unwritten=None) -> dict:
+def record_crash(protocol: Protocol, spec: TrialSpec, run_dir: Path, reason: str, unwritten=None,
+                 log_time: str = RELATIVE) -> dict:
     """Commit an error log with `reason` for a trial that kills the worker running it (any executor); a file
-    that cannot be committed gives `unwritten(spec, error)` (default `_unwritten`)."""
+    that cannot be committed gives `unwritten(spec, error)` (default `_unwritten`). With `log_time` "wall" its
+    log times start now."""
     from scooplab.log.mcap_io import write_trial
     from scooplab.runner.trial import error_log
 
     try:
-        write_trial(rd.trial_path(run_dir, spec.trial_id), error_log(protocol, spec, reason))
+        log = error_log(protocol, spec, reason)
+        anchor_log_time(log, log_time, time.time_ns())
+        write_trial(rd.trial_path(run_dir, spec.trial_id), log)
     except (OSError, LogError) as e:
         return (unwritten or _unwritten)(spec, e)
     return {"trial_id": spec.trial_id, "outcome": "error", "reason": reason, "wall_time_s": 0.0,
@@ -302,7 +328,7 @@ def record_crash(protocol: Protocol, spec: TrialSpec, run_dir: Path, reason: str
 def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: int | None = None,
         rerun: str = "none", executor: str = "local", address: str | None = None,
         on_progress: Callable[[dict, RunResult], None] | None = None,
-        on_start: Callable[[RunResult, int], None] | None = None) -> RunResult:
+        on_start: Callable[[RunResult, int], None] | None = None, log_time: str = RELATIVE) -> RunResult:
     """Run every pending trial of `protocol` into `run_dir` (resuming what is there).
 
     Args:
@@ -316,6 +342,9 @@ def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: 
             None starts a local Ray instance for the run.
         on_progress: called after each finished trial with its summary and the running result.
         on_start: called once with the result so far and the number of trials to run.
+        log_time: the MCAP files' log times: "relative" (from 0, the trial's time_s) or "wall" (from the
+            trial's start, Unix time; recorded in its meta as "log_time_origin_ns"). Each file keeps its own, so a
+            run resumed with the other mode mixes both harmlessly; the trials' data is the same either way.
 
     Raises:
         ExecutorError: the executor cannot run here (ray missing, a real-time scene on Ray, no cluster).
@@ -324,6 +353,8 @@ def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: 
         raise ValueError(f"rerun must be one of {RERUN_MODES}")
     if executor not in EXECUTORS:
         raise ValueError(f"executor must be one of {EXECUTORS}")
+    if log_time not in LOG_TIME_MODES:
+        raise ValueError(f"log_time must be one of {LOG_TIME_MODES}")
     if executor == "ray":
         from scooplab.runner import ray_executor
 
@@ -346,11 +377,11 @@ def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: 
             except KeyboardInterrupt:
                 result.interrupted = True
                 return result
-            results = session.results(protocol, todo, run_dir, rerun)
+            results = session.results(protocol, todo, run_dir, rerun, log_time)
         elif workers == 1 or not todo:
-            results = _in_process(protocol, todo, run_dir, rerun)
+            results = _in_process(protocol, todo, run_dir, rerun, log_time)
         else:
-            results = _pooled(protocol, todo, run_dir, rerun, workers)
+            results = _pooled(protocol, todo, run_dir, rerun, workers, log_time)
         if on_start:
             on_start(result, len(todo))
         _consume(results, result, on_progress)

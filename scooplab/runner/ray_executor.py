@@ -129,7 +129,7 @@ def _reachable(target: str) -> None:
                                  f"{host}:{port_n} ({e.strerror or e})") from None
 
 
-def _run_remote(proto: tuple[bytes, str], spec: TrialSpec, rerun: str, version: str
+def _run_remote(proto: tuple[bytes, str], spec: TrialSpec, rerun: str, version: str, log_time: str = pool.RELATIVE
                 ) -> tuple[dict, bytes, bytes | None]:
     """A Ray task: one trial, returned as (summary, MCAP bytes, .rrd bytes or None)."""
     import scooplab
@@ -141,7 +141,7 @@ def _run_remote(proto: tuple[bytes, str], spec: TrialSpec, rerun: str, version: 
     protocol = _protocol(*proto)
     with tempfile.TemporaryDirectory(prefix="scooplab-") as tmp:
         rrd_path = Path(tmp) / "trial.rrd"
-        log = pool.run_and_record(protocol, spec, rerun, rrd_path)
+        log = pool.run_and_record(protocol, spec, rerun, rrd_path, log_time)
         rrd = rrd_path.read_bytes() if rrd_path.exists() else None
     mcap = b"".join(encode_trial(log, path=f"{spec.trial_id}.mcap"))
     return pool.summary(log), mcap, rrd
@@ -160,11 +160,11 @@ def _protocol(text: bytes, path: str) -> Protocol:
     return _PROTOCOLS[key]
 
 
-def _record_crash(protocol: Protocol, spec: TrialSpec, run_dir: Path) -> dict:
+def _record_crash(protocol: Protocol, spec: TrialSpec, run_dir: Path, log_time: str = pool.RELATIVE) -> dict:
     """Commit an error log for a trial whose Ray worker died on each of its tries (as the local pool records a
     trial that kills its worker): the trial is finished, with outcome "error", and the run goes on without it."""
     reason = f"the Ray worker process died running this trial, on each of its {1 + MAX_RETRIES} tries"
-    return pool.record_crash(protocol, spec, run_dir, reason, _unwritten)
+    return pool.record_crash(protocol, spec, run_dir, reason, _unwritten, log_time)
 
 
 def _unwritten(spec: TrialSpec, e: BaseException) -> dict:
@@ -185,7 +185,8 @@ class _Session:
             self._cpus_at = time.monotonic()
         return self._cpus
 
-    def results(self, protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str) -> Iterator[dict]:
+    def results(self, protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str,
+                log_time: str = pool.RELATIVE) -> Iterator[dict]:
         """Run `todo` as tasks, commit each trial that comes back, yield its summary (or an UNWRITTEN one)."""
         import scooplab
 
@@ -198,7 +199,7 @@ class _Session:
 
         def refill():
             for spec in queue:
-                running[task.remote(proto, spec, rerun, scooplab.__version__)] = spec
+                running[task.remote(proto, spec, rerun, scooplab.__version__, log_time)] = spec
                 if len(running) >= IN_FLIGHT_PER_CPU * self.cpus():
                     break
 
@@ -208,7 +209,7 @@ class _Session:
                 summary, mcap, rrd = ray.get(ref)
             except ray.exceptions.WorkerCrashedError:
                 crashed.append(spec.trial_id)
-                return _record_crash(protocol, spec, run_dir)
+                return _record_crash(protocol, spec, run_dir, log_time)
             except ray.exceptions.RayError as e:  # the task failed (its trial errors are in its log, not here)
                 return _unwritten(spec, e)
             try:
