@@ -3,7 +3,7 @@
 Every declared field has a unit, and the units reach the MCAP channel metadata, the read-back log and the
 DataFrames; the ROS 2 schemas keep the field names readable (nested messages, fixed arrays) and the official
 ros2 decoder reads every message to the same values; `phase` carries its names; paper B's scene has a floor;
-`--log-time wall` moves only the MCAP log times.
+`--log-time wall` moves only the MCAP log times; the shipped Foxglove layouts name only paths that exist.
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ from tests.mcap_samples import assert_same_log, make_log
 
 HERE = Path(__file__).parent
 GOLDEN = sorted((HERE / "golden").glob("*.mcap"))
+LAYOUTS = Path(sim.__file__).parent.parent / "protocols" / "foxglove"
 PROTOCOLS = {"B": HERE / "golden" / "golden.toml", "A": HERE / "golden" / "golden_scoop.toml"}
 # SI, the ODrive's own on the DDH hand, "1" for dimensionless: a typo or an undeclared "" fails
 UNITS = {"s", "m", "m/s", "m/s^2", "N", "N m", "rad", "rad/s", "A", "V", "1",
@@ -424,6 +425,44 @@ def test_encode_offsets_every_log_time_by_the_origin():
     times = {c.topic: m.log_time for _, c, m in reader.iter_messages()}
     assert times["/obs"] == 1_760_000_000_123_456_789 + round(log.channels["obs"].time_s[-1] * 1e9)
     assert all(a.log_time == 1_760_000_000_123_456_789 for a in reader.iter_attachments())
+
+
+# ------------------------------------------------------------------------------------------ the layouts
+
+
+def _panel_ids(node) -> list[str]:
+    if isinstance(node, str):
+        return [node]
+    assert set(node) >= {"first", "second", "direction"} and node["direction"] in ("row", "column")
+    return _panel_ids(node["first"]) + _panel_ids(node["second"])
+
+
+@pytest.mark.parametrize("paper", ["A", "B"])
+def test_the_foxglove_layout_names_only_paths_the_trials_have(trials, paper):
+    layout = json.loads((LAYOUTS / f"paper_{paper.lower()}.json").read_text())
+    assert set(layout) >= {"configById", "layout", "globalVariables", "userNodes", "playbackConfig"}
+    ids = _panel_ids(layout["layout"])
+    assert sorted(ids) == sorted(layout["configById"])
+    assert {i.split("!")[0] for i in ids} == {"3D", "Plot", "StateTransitions"}
+    _, path = trials[paper]
+    with open(path, "rb") as f:
+        channels = {c.topic: json.loads(c.metadata["scooplab.fields"])
+                    for c in make_reader(f).get_summary().channels.values() if "scooplab.fields" in c.metadata}
+    paths = {f"{topic}.{p}" for topic, fields in channels.items() for p in ros_paths(fields)}
+    used = []
+    for pid, config in layout["configById"].items():
+        if pid.startswith("3D!"):
+            assert config["topics"] == {"/scene": {"visible": True}} and config["followTf"] == "world"
+            continue
+        assert config["foxglovePanelTitle"]
+        for series in config["paths"]:
+            used.append(series["value"])
+            assert series["value"] in paths, f"{pid}: {series['value']} is not a path of the trial's messages"
+        if pid.startswith("Plot!"):
+            assert all(s["label"].endswith("]") for s in config["paths"])  # "... [unit]"
+            colours = [(s["color"], s["lineStyle"]) for s in config["paths"]]
+            assert len(set(colours)) == len(colours)  # distinct in a plot (a set point: its value's hue, dashed)
+    assert "/cmd.phase" in used
 
 
 def test_a_declaration_is_a_tuple_of_names():
