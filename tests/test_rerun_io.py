@@ -206,8 +206,8 @@ def test_blueprint_views(written: tuple[Path, int, TrialLog]) -> None:
     assert sorted((kind, origin, name) for kind, origin, name, _ in views.values()) == sorted(
         [
             ("3D", "world", "scene"),
-            ("TimeSeries", "plots/obs/ball", "ball"),
-            ("TimeSeries", "plots/obs/ball.v", "ball.v"),
+            ("TimeSeries", "plots/obs/ball", "ball [m]"),  # one unit in the view: in its title
+            ("TimeSeries", "plots/obs/ball.v", "ball.v [m/s]"),
             ("TimeSeries", "plots", "gripper"),
             ("TimeSeries", "plots/cmd/u0", "u0"),
             ("TimeSeries", "plots/cmd/u1", "u1"),
@@ -246,7 +246,7 @@ def test_entity_paths(written: tuple[Path, int, TrialLog]) -> None:
     assert series_names(by_entity) == {
         "plots/obs/ball": ["ball.x", "ball.y"],
         "plots/obs/ball.v": ["ball.vx"],
-        "plots/obs/gripper": ["gripper.width"],
+        "plots/obs/gripper": ["gripper.width [m]"],  # its set point has no unit: the units go in the names
         "plots/cmd/u0": ["u0"],
         "plots/cmd/u1": ["u1"],
         "plots/cmd/gripper": ["gripper.width_target"],
@@ -560,7 +560,7 @@ DDH_PLOTS = {
     "plots/truth/obj": ["obj.x", "obj.y", "obj.z"],
     "plots/truth/obj.q": ["obj.qx", "obj.qy", "obj.qz", "obj.qw"],
     "plots/truth/obj.v": ["obj.vx", "obj.vy", "obj.vz"],
-    "plots/truth/obj_\\*": ["obj_table", "obj_finger", "obj_thumb", "obj_between", "obj_pinched", "obj_force"],
+    "plots/truth/obj_\\*": ["obj_table", "obj_finger", "obj_thumb", "obj_between", "obj_pinched", "obj_force [N]"],
     "plots/truth/broken": ["broken"],
     "plots/truth/tipL": ["tipL.x", "tipL.z"],
     "plots/truth/tipR": ["tipR.x", "tipR.z"],
@@ -654,7 +654,7 @@ def test_ddh_plots(ddh_trial: tuple[Path, TrialLog]) -> None:
     path, log = ddh_trial
     by_entity, _ = read_rrd(path)
     assert series_names(by_entity) == DDH_PLOTS
-    plotted = sorted(f for names in DDH_PLOTS.values() for f in names)
+    plotted = sorted(f.split(" [")[0] for names in DDH_PLOTS.values() for f in names)
     assert plotted == sorted(f for c in ("obs", "cmd", "truth") for f in log.channels[c].fields if f != "t")
     # values: the object's height and the set points, at the kept ticks
     truth, cmd = log.channels["truth"], log.channels["cmd"]
@@ -681,7 +681,7 @@ def test_ddh_blueprint(ddh_trial: tuple[Path, TrialLog]) -> None:
     views, containers = blueprint_views(ddh_trial[0])
     series = {v[1]: v for v in views.values() if v[0] == "TimeSeries"}
     (paired,) = [v for v in views.values() if v[1] == "plots"]
-    assert paired[2] == "pos"
+    assert paired[2] == "pos [turns]"
     assert paired[3] == ("/plots/obs/pos", "/plots/cmd/input_pos")
     assert set(series) == (set(DDH_PLOTS) - {"plots/obs/pos", "plots/cmd/input_pos"}) | {"plots"}
     assert {(v[0], v[1]) for v in views.values() if v[0] != "TimeSeries"} == {

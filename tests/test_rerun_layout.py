@@ -72,8 +72,8 @@ def test_the_paired_plots_of_a_golden_trial_get_matching_hues():
     plans = _plot_plan({k: v for k, v in log.channels.items() if k != "truth_poses"})
     (paired,) = [p for p in plans if p.group == "pos" and p.channel == "obs"]
     (sp,) = paired.setpoints
-    main = _series_lines(paired).as_component_batches()
-    shade = _series_lines(sp).as_component_batches()
+    main = _series_lines(paired, log.channels["obs"]).as_component_batches()
+    shade = _series_lines(sp, log.channels["cmd"]).as_component_batches()
     colors = {b.component_descriptor().component: b.as_arrow_array().to_pylist() for b in main}
     shades = {b.component_descriptor().component: b.as_arrow_array().to_pylist() for b in shade}
     key = next(k for k in colors if k.endswith("colors"))
@@ -89,6 +89,21 @@ def test_the_paired_plots_of_a_golden_trial_get_matching_hues():
 def test_the_legend_goes_where_the_data_are_not(data, corner):
     t = np.linspace(0, 1, 200)
     assert layout.emptiest_corner(t, data(t)) == corner
+
+
+def test_series_are_named_by_pad_and_joint_with_units():
+    from scooplab.log.rerun_io import _series_names
+
+    from scooplab.protocol import load
+    from scooplab.runner.trial import run_trial
+
+    proto = load(Path(__file__).parent / "golden" / "golden.toml")  # a fresh trial: the golden logs predate labels
+    obs = run_trial(proto, proto.trials(reps=1)[0]).channels["obs"]
+    pads = [f for f in obs.fields if f.startswith("pad_force")]
+    assert _series_names(obs, pads, with_unit=False)[:2] == ["left proximal", "left middle"]
+    assert _series_names(obs, ["ball_est.x", "carriage_y"], with_unit=True) == ["ball_est.x [m]", "carriage_y [m]"]
+    old = read_trial(next(p for p in GOLDEN if p.name.startswith("reactive"))).channels["obs"]
+    assert _series_names(old, pads, with_unit=True) == pads  # an old log: its names, no units
 
 
 def test_event_text_is_readable():

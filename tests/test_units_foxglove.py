@@ -65,12 +65,7 @@ def _expected_path(name: str) -> str:
     return ".".join(fmt.ros_identifier(p) for p in [*parts[:-1], leaf]) + (f"[{index}" if index else "")
 
 
-@pytest.mark.parametrize(
-    "owner,channel,fields",
-    [pytest.param(*d, marks=pytest.mark.xfail(strict=True, reason="scooplab/hw/rig_plant.py declares its "
-                                               "TRUTH_FIELDS as a plain tuple: no units yet"))
-     if d[:2] == ("ddh_rig", "truth") else d for d in _declared()],
-    ids=lambda v: v if isinstance(v, str) else "")
+@pytest.mark.parametrize("owner,channel,fields", _declared(), ids=lambda v: v if isinstance(v, str) else "")
 def test_every_declared_field_has_a_unit_and_a_readable_path(owner, channel, fields):
     assert isinstance(fields, Fields), f"{owner} {channel}: declare the fields with scooplab.log.units.Fields"
     bad = {f: u for f, u in zip(fields, fields.units, strict=True) if u not in UNITS}

@@ -41,12 +41,19 @@ from scooplab.hw.arm import SimulatedArm
 from scooplab.hw.deadline import HardwareError
 from scooplab.hw.emulated_world import world_params
 from scooplab.hw.safety import Interlock, StopRecord, check_command, emergency_stop
+from scooplab.log.units import Field, Fields
 from scooplab.params import Param
 from scooplab.sim.ddh_scoop import OBS_FIELDS, SHARED_DEFAULTS
 
 AXES = ("L0", "L1", "R0", "R1")
-TRUTH_FIELDS = ("loop_dt_s", "loop_late_s", "axis_errors", "arm_kicks", "vbus_L_v", "vbus_R_v", "L0.iq_a", "L1.iq_a",
-                "R0.iq_a", "R1.iq_a")
+TRUTH_FIELDS = Fields([
+    Field("loop_dt_s", "s", "control loop period"),
+    Field("loop_late_s", "s", "control tick's lateness against its deadline"),
+    Field("axis_errors", "1", "ODrive axes out of closed loop (count)"),
+    Field("arm_kicks", "1", "arm watchdog kicks (count)"),
+    *(Field(f"vbus_{side}_v", "V", f"board {side} bus voltage") for side in "LR"),
+    *(Field(f"{axis}.iq_a", "A", f"axis {axis} measured motor current Iq") for axis in ("L0", "L1", "R0", "R1")),
+])
 SLOW_EVERY = 10  # bus voltages and motor currents every 10th tick (50 Hz at 500 Hz): a round trip per board
 
 PARAMS: dict[str, Param] = {

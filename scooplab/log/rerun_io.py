@@ -62,6 +62,7 @@ import rerun_bindings
 
 from scooplab.log import rerun_layout as layout
 from scooplab.log.trial_log import Body, Channel, Event, TrialLog
+from scooplab.log.units import label_of, unit_of
 
 __all__ = ["POSE_CHANNEL", "downsample_indices", "write_rrd"]
 
@@ -132,14 +133,16 @@ def write_rrd(path: Path | str, log: TrialLog, *, max_rate_hz: float = 100.0) ->
         # log_time is wall-clock time of the logging call: meaningless for an offline conversion.
         rec.set_log_time_enabled(False)
         # The default blueprint goes into the same file; the sink must be set before any data is logged.
-        eye = layout.eye(log.geometry, pose_channel) if pose_channel is not None else None
+        scenery = [b for b in log.scenery if b.pose is not None]
+        eye = layout.eye(log.geometry, pose_channel, scenery) if pose_channel is not None else None
         _save_with_blueprint(rec, tmp, _blueprint(with_scene, plots, plot_channels, eye))
         rec.send_recording_name(trial_id)
 
         if pose_channel is not None:
             _send_scene(rec, log.geometry, pose_channel, max_rate_hz)
+            _send_scenery(rec, scenery)
         for name, ch in plot_channels.items():
-            _send_channel(rec, ch, [p for p in plots if p.channel == name], max_rate_hz)
+            _send_channel(rec, ch, [p for p in plots if p.channel == name], max_rate_hz, plot_channels)
         _send_events(rec, log.events)
         rec.log(
             "meta", rr.TextDocument(_meta_markdown(log.meta), media_type=rr.MediaType.MARKDOWN), static=True
@@ -380,7 +383,8 @@ def _plot_plan(channels: dict[str, Channel]) -> list[_Plot]:
     return plots
 
 
-def _send_channel(rec: rr.RecordingStream, ch: Channel, plots: Sequence[_Plot], max_rate_hz: float) -> None:
+def _send_channel(rec: rr.RecordingStream, ch: Channel, plots: Sequence[_Plot], max_rate_hz: float,
+                  channels: dict[str, Channel] | None = None) -> None:
     """One multi-series `Scalars` entity per field group of `ch` (`plots`), under plots/<channel>/<group>.
 
     Grouping ("q[0]".."q[5]" -> plots/obs/q with six named series) keeps related signals in one plot and
@@ -391,7 +395,7 @@ def _send_channel(rec: rr.RecordingStream, ch: Channel, plots: Sequence[_Plot], 
     indexes = _indexes(ch, idx)
     values = ch.values[idx]
     for plot in plots:
-        rec.log(plot.entity, _series_lines(plot), static=True)
+        rec.log(plot.entity, _series_lines(plot, ch, channels), static=True)
         block = np.ascontiguousarray(values[:, plot.columns], dtype=np.float64)
         rec.send_columns(plot.entity, indexes=indexes, columns=rr.Scalars.columns(scalars=block))
 
@@ -512,15 +516,50 @@ def _md_cell(value: Any) -> str:
     return _md_inline(value).replace("|", "\\|").replace("\n", " ")
 
 
-def _series_lines(plot: _Plot) -> rr.SeriesLines:
+def _series_names(ch: Channel, fields: Sequence[str], with_unit: bool) -> list[str]:
+    """Legend entries of a group's series. A field named by an index (``pad_force[3]``, ``q[0]``) shows its
+    declared label ("pad force, right proximal"), without the quantity the group's labels share ("right
+    proximal" for every ``pad force, ...``); other fields keep their names, which say what they are. The unit is
+    appended unless the view's title carries it."""
+    labels = [label_of(ch, f) if "[" in f else f for f in fields]
+    heads = {lab.split(", ", 1)[0] for lab in labels if ", " in lab}
+    if len(heads) == 1 and all(", " in lab for lab in labels):
+        labels = [lab.split(", ", 1)[1] for lab in labels]
+    if not with_unit:
+        return labels
+    units = [unit_of(ch, f) for f in fields]
+    return [f"{lab} [{u}]" if u and u != "1" else lab for lab, u in zip(labels, units, strict=True)]
+
+
+def _shared_unit(plot: _Plot, channels: dict[str, Channel]) -> str | None:
+    """The unit every series of a view (a group and its set points) has, or None when they differ or are unknown."""
+    units = {unit_of(channels[p.channel], f) for p in (plot, *plot.setpoints) for f in p.fields}
+    return units.pop() if len(units) == 1 and "" not in units else None
+
+
+def _series_lines(plot: _Plot, ch: Channel, channels: dict[str, Channel] | None = None) -> rr.SeriesLines:
     """Names and colours of a group's series: a hue each in its view; a set point its measured field's, lighter."""
+    owner = plot.setpoint_of or plot
+    with_unit = channels is None or _shared_unit(owner, channels) is None
+    names = _series_names(ch, plot.fields, with_unit)
     if plot.setpoint_of is None:
-        return rr.SeriesLines(names=plot.fields, colors=layout.series_colors(len(plot.fields)))
+        return rr.SeriesLines(names=names, colors=layout.series_colors(len(plot.fields)))
     target = plot.setpoint_of
     shades = layout.series_colors(len(target.fields), lighter=True)
     index = {f: i for i, f in enumerate(target.fields)}
     colors = [shades[index.get(_setpoint_of(f) or "", 0)] for f in plot.fields]
-    return rr.SeriesLines(names=plot.fields, colors=colors, widths=[1.0] * len(plot.fields))
+    return rr.SeriesLines(names=names, colors=colors, widths=[1.0] * len(plot.fields))
+
+
+def _send_scenery(rec: rr.RecordingStream, scenery: Sequence[Body]) -> None:
+    """What never moves (a floor): static boxes at their logged poses (other shapes are not drawn)."""
+    boxes = [b for b in scenery if b.shape == "box"]
+    if boxes:
+        rgba = [np.round(np.clip(np.asarray(b.rgba, dtype=np.float64), 0.0, 1.0) * 255).astype(np.uint8) for b in boxes]
+        rec.log("world/scenery", rr.Boxes3D(
+            half_sizes=[[float(v) / 2.0 for v in b.size[:3]] for b in boxes], centers=[list(b.pose[:3]) for b in boxes],
+            quaternions=[list(b.pose[3:7]) for b in boxes], colors=rgba, labels=[b.name for b in boxes],
+            show_labels=False, fill_mode=rr.components.FillMode.Solid), static=True)
 
 
 _EVENT_COLUMNS = rrb.TextLogColumns(
@@ -576,11 +615,13 @@ def _plot_view(plot: _Plot, channels: dict[str, Channel]) -> rrb.TimeSeriesView:
         v[row:row + len(block), : block.shape[1]] = block
         row += len(block)
     legend = rrb.PlotLegend(corner=getattr(rrb.components.Corner2D, layout.emptiest_corner(t, v)))
+    unit = _shared_unit(plot, channels)
+    name = f"{plot.group} [{unit}]" if unit and unit != "1" else plot.group
     if not plot.setpoints:
-        return rrb.TimeSeriesView(origin=plot.entity, name=plot.group, plot_legend=legend)
+        return rrb.TimeSeriesView(origin=plot.entity, name=name, plot_legend=legend)
     return rrb.TimeSeriesView(
         origin="plots",
         contents=[f"/{plot.entity}", *(f"/{sp.entity}" for sp in plot.setpoints)],
-        name=plot.group,
+        name=name,
         plot_legend=legend,
     )

@@ -44,11 +44,17 @@ def body_radius(body: Body) -> float:
     return float(np.linalg.norm(size[:3]) / 2.0)
 
 
-def scene_box(bodies: Sequence[Body], poses: Channel) -> tuple[np.ndarray, np.ndarray] | None:
-    """(low, high) corners, m, world frame, of the box that holds every body at every logged pose (large static
-    bodies clipped as the module docstring says); None without bodies."""
+def scene_box(bodies: Sequence[Body], poses: Channel,
+              scenery: Sequence[Body] = ()) -> tuple[np.ndarray, np.ndarray] | None:
+    """(low, high) corners, m, world frame, of the box that holds every body at every logged pose and the
+    scenery (static bodies at their fixed poses; large static bodies clipped as the module docstring says);
+    None without bodies."""
     col = {f: j for j, f in enumerate(poses.fields)}
     moving, static = [], []
+    for b in scenery:
+        r, c = body_radius(b), np.asarray(b.pose[:3], dtype=np.float64)
+        half = np.asarray(b.size[:3], dtype=np.float64) / 2.0 if b.shape == "box" else np.full(3, r)
+        static.append((c - half, c + half))  # a floor is axis-aligned: its box, not its sphere
     for b in bodies:
         r = body_radius(b)
         cols = [col.get(f"{b.name}.{s}") for s in _POSE]
@@ -76,9 +82,10 @@ def scene_box(bodies: Sequence[Body], poses: Channel) -> tuple[np.ndarray, np.nd
     return lo, hi
 
 
-def eye(bodies: Sequence[Body], poses: Channel) -> tuple[np.ndarray, np.ndarray] | None:
+def eye(bodies: Sequence[Body], poses: Channel,
+        scenery: Sequence[Body] = ()) -> tuple[np.ndarray, np.ndarray] | None:
     """(eye position, look target), m, world frame, that frame the whole scene (module docstring)."""
-    box = scene_box(bodies, poses)
+    box = scene_box(bodies, poses, scenery)
     if box is None:
         return None
     lo, hi = box
