@@ -93,7 +93,6 @@ def test_the_legend_goes_where_the_data_are_not(data, corner):
 
 def test_series_are_named_by_pad_and_joint_with_units():
     from scooplab.log.rerun_io import _series_names
-
     from scooplab.protocol import load
     from scooplab.runner.trial import run_trial
 
