@@ -7,7 +7,7 @@ nothing here knows papers or particular field names.
   far enough that the box's bounding sphere fits in a cone of half-angle `EYE_HALF_ANGLE_DEG` around the line of
   sight. Rerun's 3D view is wider than that cone in both directions at any aspect the layout gives it, so the
   scene is whole from the first frame to the last. A static body much larger than the moving ones (a table)
-  counts only where it lies under them (its extent in x and y clipped to theirs widened by half; its height
+  counts only where it lies under them (its extent in x and y clipped to theirs widened by a quarter; its height
   kept), so that a 0.8 m table does not shrink a 50 mm hand to a few pixels.
 * Colours: within a view, each series its own hue (matplotlib's tab10, in order); a set point takes the hue of
   the series it sets, lighter and thinner.
@@ -25,8 +25,8 @@ from scooplab.log.trial_log import Body, Channel
 #: From the scene's centre towards the eye, world frame (z up): mostly from -y, a little from +x, 30 deg up.
 EYE_DIRECTION = np.array([0.45, -1.0, 0.65]) / np.linalg.norm([0.45, -1.0, 0.65])
 #: Half-angle, degrees, of the cone around the line of sight that holds the scene's bounding sphere.
-EYE_HALF_ANGLE_DEG = 20.0
-_STATIC_MARGIN = 0.5  # a large static body is clipped to the moving bodies' box widened by this fraction
+EYE_HALF_ANGLE_DEG = 15.0
+_STATIC_MARGIN = 0.25  # a large static body is clipped to the moving bodies' box widened by this fraction
 _POSE = ("px", "py", "pz")
 #: matplotlib's tab10 colours (RGB), distinct hues for the series of one view.
 PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
@@ -44,6 +44,23 @@ def body_radius(body: Body) -> float:
     return float(np.linalg.norm(size[:3]) / 2.0)
 
 
+def _half_extents(body: Body, quat: Sequence[float]) -> np.ndarray:
+    """Half extents, m, world axes, of the body's axis-aligned box at orientation `quat` (x, y, z, w)."""
+    size = np.asarray(body.size, dtype=np.float64)
+    if body.shape == "sphere":
+        return np.full(3, size[0])
+    local = size[:3] / 2.0 if body.shape == "box" else np.array([size[0], size[0], size[1] / 2.0])
+    x, y, z, w = (float(v) for v in quat)
+    n = x * x + y * y + z * z + w * w
+    if not np.isfinite(n) or n < 1e-12:
+        return np.full(3, np.linalg.norm(local))
+    x, y, z, w = (v / np.sqrt(n) for v in (x, y, z, w))
+    rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.abs(rot) @ local
+
+
 def scene_box(bodies: Sequence[Body], poses: Channel,
               scenery: Sequence[Body] = ()) -> tuple[np.ndarray, np.ndarray] | None:
     """(low, high) corners, m, world frame, of the box that holds every body at every logged pose and the
@@ -51,22 +68,28 @@ def scene_box(bodies: Sequence[Body], poses: Channel,
     None without bodies."""
     col = {f: j for j, f in enumerate(poses.fields)}
     moving, static = [], []
-    for b in scenery:
-        r, c = body_radius(b), np.asarray(b.pose[:3], dtype=np.float64)
-        half = np.asarray(b.size[:3], dtype=np.float64) / 2.0 if b.shape == "box" else np.full(3, r)
-        static.append((c - half, c + half))  # a floor is axis-aligned: its box, not its sphere
+    for b in scenery:  # a static body's own box (a table, a floor), not the sphere around it
+        c, half = np.asarray(b.pose[:3], dtype=np.float64), _half_extents(b, b.pose[3:7])
+        static.append((c - half, c + half))
     for b in bodies:
-        r = body_radius(b)
         cols = [col.get(f"{b.name}.{s}") for s in _POSE]
         if any(c is None for c in cols) or not len(poses):
-            static.append((np.zeros(3) - r, np.zeros(3) + r))
+            half = _half_extents(b, (0.0, 0.0, 0.0, 1.0))
+            static.append((-half, half))
             continue
         centres = poses.values[:, cols]
-        centres = centres[np.all(np.isfinite(centres), axis=1)]
+        keep = np.all(np.isfinite(centres), axis=1)
+        centres = centres[keep]
         if not len(centres):
             continue
-        lo, hi = centres.min(axis=0) - r, centres.max(axis=0) + r
-        (moving if np.any(centres.max(axis=0) - centres.min(axis=0) > 1e-9) else static).append((lo, hi))
+        if np.any(centres.max(axis=0) - centres.min(axis=0) > 1e-9):
+            r = body_radius(b)  # moving: the sphere around it, whatever its orientation
+            moving.append((centres.min(axis=0) - r, centres.max(axis=0) + r))
+        else:
+            qcols = [col.get(f"{b.name}.{s}") for s in ("qx", "qy", "qz", "qw")]
+            quat = poses.values[np.flatnonzero(keep)[0], qcols] if None not in qcols else (0.0, 0.0, 0.0, 1.0)
+            half = _half_extents(b, quat)
+            static.append((centres[0] - half, centres[0] + half))
     boxes = moving or static
     if not boxes:
         return None
