@@ -135,12 +135,12 @@ def test_a_trial_that_kills_its_ray_worker_is_recorded_as_error(ray_up, tiny_run
     _, protocol = tiny_run
     target = protocol.trials()[1].trial_id
 
-    def crashing(proto, spec, rerun, version):  # runs in the Ray workers (pickled by value)
+    def crashing(proto, spec, rerun, version, *rest):  # runs in the Ray workers (pickled by value)
         if spec.trial_id == target:
             os._exit(3)
         from scooplab.runner import ray_executor
 
-        return ray_executor._run_remote(proto, spec, rerun, version)
+        return ray_executor._run_remote(proto, spec, rerun, version, *rest)
 
     monkeypatch.setattr(ray_executor, "_run_remote", crashing)
     monkeypatch.setattr(ray_executor, "MAX_RETRIES", 1)
