@@ -388,7 +388,9 @@ def test_wall_log_time_moves_only_the_log_times(tmp_path):
         a, b = read_trial(rel), read_trial(wall)
         origin = b.meta[fmt.LOG_TIME_ORIGIN_KEY]
         assert fmt.LOG_TIME_ORIGIN_KEY not in a.meta and before <= origin <= after
-        strip = lambda m: {k: v for k, v in m.items() if k not in ("wall_time_s", fmt.LOG_TIME_ORIGIN_KEY)}  # noqa: E731
+        # git_revision too: a commit made while this test runs (another session's) must not fail it
+        strip = lambda m: {k: v for k, v in m.items()  # noqa: E731
+                           if k not in ("wall_time_s", "git_revision", fmt.LOG_TIME_ORIGIN_KEY)}
         assert strip(a.meta) == strip(b.meta)
         b.meta = a.meta
         assert_same_log(a, b)  # channels bit for bit, events, geometry, attachments
