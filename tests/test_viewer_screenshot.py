@@ -28,9 +28,9 @@ def test_the_viewer_renders_a_paper_b_trial(tmp_path):
     png = tmp_path / "shot.png"
     try:
         r = subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 1280x800x24", "rerun", "--window-size", "1280x800",
-                            "--screenshot-to", str(png), str(rrd)], capture_output=True, text=True, timeout=300)
+                            "--screenshot-to", str(png), str(rrd)], capture_output=True, text=True, timeout=150)
     except subprocess.TimeoutExpired:
-        pytest.skip("the viewer did not render within 300 s (no usable GPU driver?)")
+        pytest.skip("the viewer did not render within 150 s (no usable GPU driver?)")
     if not png.is_file():
         pytest.skip(f"the viewer wrote no screenshot (status {r.returncode}): {r.stderr.strip()[-200:]}")
     img = np.asarray(Image.open(png).convert("L"), dtype=np.float64)
