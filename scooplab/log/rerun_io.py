@@ -72,8 +72,7 @@ POSE_CHANNEL = "truth_poses"
 """Name of the channel whose ``<body>.px .. <body>.qw`` fields pose the bodies of ``log.geometry``."""
 
 _APPLICATION_ID = "scooplab"
-_TIME = "sim_time"
-_TICK = "tick"
+_TIME, _TICK = layout.TIME, layout.TICK
 # Events' detail is shown inline in the log view; very long details (arrays, nested dicts) would make the
 # view unreadable and the file bigger, the full detail is in the MCAP.
 _MAX_DETAIL_CHARS = 240
@@ -135,7 +134,7 @@ def write_rrd(path: Path | str, log: TrialLog, *, max_rate_hz: float = 100.0) ->
         # The default blueprint goes into the same file; the sink must be set before any data is logged.
         scenery = [b for b in log.scenery if b.pose is not None]
         eye = layout.eye(log.geometry, pose_channel, scenery) if pose_channel is not None else None
-        _save_with_blueprint(rec, tmp, _blueprint(with_scene, plots, plot_channels, eye))
+        _save_with_blueprint(rec, tmp, layout.blueprint(with_scene, plots, plot_channels, eye))
         rec.send_recording_name(trial_id)
 
         if pose_channel is not None:
@@ -440,10 +439,14 @@ def _send_scene(rec: rr.RecordingStream, bodies: Sequence[Body], poses: Channel,
         rec.send_columns(entity, indexes=indexes, columns=columns)
 
 
+def _rgba(bodies: Sequence[Body]) -> list[np.ndarray]:
+    """Each body's colour as 8-bit RGBA."""
+    return [np.round(np.clip(np.asarray(b.rgba, dtype=np.float64), 0.0, 1.0) * 255).astype(np.uint8) for b in bodies]
+
+
 def _primitives(shape: str, group: Sequence[Body]) -> Any:
     """The static part of one shape's entity: sizes, colours, names (one instance per body)."""
-    rgba = [np.round(np.clip(np.asarray(b.rgba, dtype=np.float64), 0.0, 1.0) * 255).astype(np.uint8) for b in group]
-    common = {"colors": rgba, "fill_mode": rr.components.FillMode.Solid, "labels": [b.name for b in group],
+    common = {"colors": _rgba(group), "fill_mode": rr.components.FillMode.Solid, "labels": [b.name for b in group],
               "show_labels": False}
     if shape == "sphere":
         return rr.Ellipsoids3D(half_sizes=[[float(b.size[0])] * 3 for b in group], **common)
@@ -531,16 +534,10 @@ def _series_names(ch: Channel, fields: Sequence[str], with_unit: bool) -> list[s
     return [f"{lab} [{u}]" if u and u != "1" else lab for lab, u in zip(labels, units, strict=True)]
 
 
-def _shared_unit(plot: _Plot, channels: dict[str, Channel]) -> str | None:
-    """The unit every series of a view (a group and its set points) has, or None when they differ or are unknown."""
-    units = {unit_of(channels[p.channel], f) for p in (plot, *plot.setpoints) for f in p.fields}
-    return units.pop() if len(units) == 1 and "" not in units else None
-
-
 def _series_lines(plot: _Plot, ch: Channel, channels: dict[str, Channel] | None = None) -> rr.SeriesLines:
     """Names and colours of a group's series: a hue each in its view; a set point its measured field's, lighter."""
     owner = plot.setpoint_of or plot
-    with_unit = channels is None or _shared_unit(owner, channels) is None
+    with_unit = channels is None or layout.shared_unit(owner, channels) is None
     names = _series_names(ch, plot.fields, with_unit)
     if plot.setpoint_of is None:
         return rr.SeriesLines(names=names, colors=layout.series_colors(len(plot.fields)))
@@ -555,73 +552,7 @@ def _send_scenery(rec: rr.RecordingStream, scenery: Sequence[Body]) -> None:
     """What never moves (a floor): static boxes at their logged poses (other shapes are not drawn)."""
     boxes = [b for b in scenery if b.shape == "box"]
     if boxes:
-        rgba = [np.round(np.clip(np.asarray(b.rgba, dtype=np.float64), 0.0, 1.0) * 255).astype(np.uint8) for b in boxes]
         rec.log("world/scenery", rr.Boxes3D(
             half_sizes=[[float(v) / 2.0 for v in b.size[:3]] for b in boxes], centers=[list(b.pose[:3]) for b in boxes],
-            quaternions=[list(b.pose[3:7]) for b in boxes], colors=rgba, labels=[b.name for b in boxes],
+            quaternions=[list(b.pose[3:7]) for b in boxes], colors=_rgba(boxes), labels=[b.name for b in boxes],
             show_labels=False, fill_mode=rr.components.FillMode.Solid), static=True)
-
-
-_EVENT_COLUMNS = rrb.TextLogColumns(
-    timeline_columns=[rrb.components.TimelineColumn(_TIME), rrb.components.TimelineColumn(_TICK, visible=False)],
-    text_log_columns=[rrb.components.TextLogColumn("Body"), rrb.components.TextLogColumn("EntityPath", visible=False),
-                      rrb.components.TextLogColumn("LogLevel", visible=False)],
-)
-
-
-def _blueprint(with_scene: bool, plots: Sequence[_Plot], channels: dict[str, Channel],
-               eye: tuple[np.ndarray, np.ndarray] | None = None) -> rrb.Blueprint:
-    """The default layout: 3D scene | a tab per channel, a grid of one time series per group; below them the
-    events (time and text, the full width they need) | meta."""
-    tabs = []
-    for channel in dict.fromkeys(p.channel for p in plots):
-        views = [_plot_view(p, channels) for p in plots if p.channel == channel and p.setpoint_of is None]
-        if views:
-            tabs.append(rrb.Grid(*views, name=channel))
-    top: list[rrb.Container | rrb.View] = []
-    shares: list[float] = []
-    if with_scene:
-        controls = None if eye is None else rrb.EyeControls3D(
-            position=[float(v) for v in eye[0]], look_target=[float(v) for v in eye[1]], eye_up=[0.0, 0.0, 1.0])
-        top.append(rrb.Spatial3DView(origin="world", name="scene", eye_controls=controls))
-        shares.append(2.0)
-    if tabs:
-        top.append(rrb.Tabs(*tabs, name="plots"))
-        shares.append(3.0)
-    bottom = rrb.Horizontal(
-        rrb.TextLogView(origin="events", name="events", columns=_EVENT_COLUMNS),
-        rrb.TextDocumentView(origin="meta", name="meta"),
-        column_shares=[3, 1],
-    )
-    rows = [rrb.Horizontal(*top, column_shares=shares), bottom] if top else [bottom]
-    return rrb.Blueprint(
-        rrb.Vertical(*rows, row_shares=[3, 1] if top else [1]),
-        rrb.TimePanel(timeline=_TIME),
-        collapse_panels=False,
-    )
-
-
-def _plot_view(plot: _Plot, channels: dict[str, Channel]) -> rrb.TimeSeriesView:
-    """One group's time series, with its set points (from any channel) in the same view, the legend in the
-    corner the data leave emptiest."""
-    parts = [plot, *plot.setpoints]
-    step = max(1, len(channels[plot.channel]) // 2000)  # the corner needs the shape of the data, not every sample
-    t = np.concatenate([channels[p.channel].time_s[::step] for p in parts])
-    width = max(len(p.columns) for p in parts)
-    v = np.full((len(t), width), np.nan)
-    row = 0
-    for p in parts:
-        block = channels[p.channel].values[::step][:, p.columns]
-        v[row:row + len(block), : block.shape[1]] = block
-        row += len(block)
-    legend = rrb.PlotLegend(corner=getattr(rrb.components.Corner2D, layout.emptiest_corner(t, v)))
-    unit = _shared_unit(plot, channels)
-    name = f"{plot.group} [{unit}]" if unit and unit != "1" else plot.group
-    if not plot.setpoints:
-        return rrb.TimeSeriesView(origin=plot.entity, name=name, plot_legend=legend)
-    return rrb.TimeSeriesView(
-        origin="plots",
-        contents=[f"/{plot.entity}", *(f"/{sp.entity}" for sp in plot.setpoints)],
-        name=name,
-        plot_legend=legend,
-    )

@@ -19,8 +19,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import rerun.blueprint as rrb
 
 from scooplab.log.trial_log import Body, Channel
+from scooplab.log.units import unit_of
+
+TIME, TICK = "sim_time", "tick"  # the recording's timelines (rerun_io writes them)
 
 #: From the scene's centre towards the eye, world frame (z up): mostly from -y, a little from +x, 30 deg up.
 EYE_DIRECTION = np.array([0.45, -1.0, 0.65]) / np.linalg.norm([0.45, -1.0, 0.65])
@@ -151,3 +155,74 @@ def emptiest_corner(time_s: np.ndarray, values: np.ndarray) -> str:
         "LeftBottom": np.count_nonzero((x < 0.25) & (y < 1 / 3)),
     }
     return min(counts, key=lambda k: counts[k])  # dicts keep order: RightTop wins a tie
+
+
+def shared_unit(plot, channels: dict[str, Channel]) -> str | None:
+    """The unit every series of a view (a group and its set points) has, or None when they differ or are unknown."""
+    units = {unit_of(channels[p.channel], f) for p in (plot, *plot.setpoints) for f in p.fields}
+    return units.pop() if len(units) == 1 and "" not in units else None
+
+
+_EVENT_COLUMNS = rrb.TextLogColumns(
+    timeline_columns=[rrb.components.TimelineColumn(TIME), rrb.components.TimelineColumn(TICK, visible=False)],
+    text_log_columns=[rrb.components.TextLogColumn("Body"), rrb.components.TextLogColumn("EntityPath", visible=False),
+                      rrb.components.TextLogColumn("LogLevel", visible=False)],
+)
+
+
+def blueprint(with_scene: bool, plots: Sequence, channels: dict[str, Channel],
+               eye: tuple[np.ndarray, np.ndarray] | None = None) -> rrb.Blueprint:
+    """The default layout: 3D scene | a tab per channel, a grid of one time series per group; below them the
+    events (time and text, the full width they need) | meta."""
+    tabs = []
+    for channel in dict.fromkeys(p.channel for p in plots):
+        views = [_plot_view(p, channels) for p in plots if p.channel == channel and p.setpoint_of is None]
+        if views:
+            tabs.append(rrb.Grid(*views, name=channel))
+    top: list[rrb.Container | rrb.View] = []
+    shares: list[float] = []
+    if with_scene:
+        controls = None if eye is None else rrb.EyeControls3D(
+            position=[float(v) for v in eye[0]], look_target=[float(v) for v in eye[1]], eye_up=[0.0, 0.0, 1.0])
+        top.append(rrb.Spatial3DView(origin="world", name="scene", eye_controls=controls))
+        shares.append(2.0)
+    if tabs:
+        top.append(rrb.Tabs(*tabs, name="plots"))
+        shares.append(3.0)
+    bottom = rrb.Horizontal(
+        rrb.TextLogView(origin="events", name="events", columns=_EVENT_COLUMNS),
+        rrb.TextDocumentView(origin="meta", name="meta"),
+        column_shares=[3, 1],
+    )
+    rows = [rrb.Horizontal(*top, column_shares=shares), bottom] if top else [bottom]
+    return rrb.Blueprint(
+        rrb.Vertical(*rows, row_shares=[3, 1] if top else [1]),
+        rrb.TimePanel(timeline=TIME),
+        collapse_panels=False,
+    )
+
+
+def _plot_view(plot, channels: dict[str, Channel]) -> rrb.TimeSeriesView:
+    """One group's time series, with its set points (from any channel) in the same view, the legend in the
+    corner the data leave emptiest."""
+    parts = [plot, *plot.setpoints]
+    step = max(1, len(channels[plot.channel]) // 2000)  # the corner needs the shape of the data, not every sample
+    t = np.concatenate([channels[p.channel].time_s[::step] for p in parts])
+    width = max(len(p.columns) for p in parts)
+    v = np.full((len(t), width), np.nan)
+    row = 0
+    for p in parts:
+        block = channels[p.channel].values[::step][:, p.columns]
+        v[row:row + len(block), : block.shape[1]] = block
+        row += len(block)
+    legend = rrb.PlotLegend(corner=getattr(rrb.components.Corner2D, emptiest_corner(t, v)))
+    unit = shared_unit(plot, channels)
+    name = f"{plot.group} [{unit}]" if unit and unit != "1" else plot.group
+    if not plot.setpoints:
+        return rrb.TimeSeriesView(origin=plot.entity, name=name, plot_legend=legend)
+    return rrb.TimeSeriesView(
+        origin="plots",
+        contents=[f"/{plot.entity}", *(f"/{sp.entity}" for sp in plot.setpoints)],
+        name=name,
+        plot_legend=legend,
+    )
