@@ -1,4 +1,4 @@
-"""The paper A plant: five-bar closure, ODrive axes at 1 kHz, the speedl carriage, determinism, interface."""
+"""The paper A plant: five-bar closure, ODrive axes at 4 kHz, the speedl carriage, determinism, interface."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from scooplab.sim.ddh_hand import AXIS_ORDER, MM, tilt_matrix
 from scooplab.sim.ddh_scoop import DDHScoopPlant, prescoop_thetas
 from scooplab.sim.physics import PhysicsSpec
 
-SPEC = PhysicsSpec(timestep_s=0.001, control_timestep_s=0.002)
+SPEC = PhysicsSpec(timestep_s=0.00025, control_timestep_s=0.002)  # the paper A protocols' rates
 
 
 @pytest.fixture
@@ -73,11 +73,17 @@ def test_interface_and_geometry(plant):
     assert tr["obj.z"] == pytest.approx(plant.spec.size[2] / 2, abs=2e-4)
 
 
-def test_sampled_velocity_loop_is_stable_at_1khz(plant):
+def test_sampled_velocity_loop_is_stable_at_4khz_and_not_at_1khz(plant):
+    """k = s vel_gain dt / (2 pi J) < 2 at the protocols' 4 kHz over the plausible phase resistance and rotor
+    inertia (the worst case: R 7.5 ohm, the bare 4e-5 rotor), which 1 kHz is not: why the physics runs at 4 kHz."""
     plant.reset({"start_height_m": 0.1}, np.random.default_rng(0))
     ax = plant.hand.axes["L0"]
-    j = plant.params["rotor_inertia_kg_m2"]
-    assert velocity_loop_sample_factor(1.0, j, SPEC.timestep_s, ax.shaft_torque_scale()) < 1.01  # bare rotor
+    assert ax.shaft_torque_scale() == pytest.approx(0.318 / (0.04 * 15.0))
+    worst = 0.318 / (0.04 * 7.5)  # 1.06 shaft Nm per commanded Nm
+    assert velocity_loop_sample_factor(1.0, 4e-5, SPEC.timestep_s, worst) < 1.1  # rings a little, decays
+    assert velocity_loop_sample_factor(1.0, 4e-5, SPEC.timestep_s, ax.shaft_torque_scale()) < 0.6
+    assert velocity_loop_sample_factor(1.0, 4e-5, 0.001, worst) > 2.0
+    assert velocity_loop_sample_factor(1.0, 4e-5, 0.0005, worst) > 1.5  # 2 kHz rings at the range's end
 
 
 def test_hand_holds_and_follows_steps(plant):
@@ -86,7 +92,9 @@ def test_hand_holds_and_follows_steps(plant):
     obs1, tr1 = hold[-1]
     for a in AXIS_ORDER:  # gravity sag of the compliant digits only (stiffness s * pos_gain * vel_gain)
         assert abs(obs1[f"{a}.pos"] - obs0[f"{a}.pos"]) * 360 < 2.0
-        assert abs(obs1[f"{a}.vel"]) < 0.02
+        # at rest the estimate dithers: one 14-bit count through the 1000 rad/s PLL is ~0.01 turn/s, and the
+        # sourced Kt turns it into 2x the torque the old 0.1 Nm/A did
+        assert abs(obs1[f"{a}.vel"]) < 0.05
     assert max(t["loop_err"] for _, t in hold) < 1e-5
     # a 0.01 turn (3.6 deg) step on every axis, through the 100 rad/s input filter
     base = {a: obs1[f"{a}.pos"] for a in AXIS_ORDER}
@@ -97,7 +105,7 @@ def test_hand_holds_and_follows_steps(plant):
         assert moved[-1] == pytest.approx(0.01, abs=0.002)
         assert max(moved) < 0.015  # overshoot below 50 %
         assert max(abs(o[f"{a}.vel"]) for o, _ in step) < 1.0
-        assert abs(obs2[f"{a}.vel"]) < 0.02
+        assert abs(obs2[f"{a}.vel"]) < 0.05
     assert max(t["loop_err"] for _, t in step) < 1e-5
     assert tr2["axis_errors"] == 0.0
     assert plant.diverged() is None

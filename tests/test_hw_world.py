@@ -28,7 +28,7 @@ def _reply(world, line: str) -> str:
 def test_a_reset_rebuilds_the_scene_and_names_its_bodies_and_truth(world):
     info = json.loads(_reply(world, 'reset {"object": "go_stone"}').removeprefix("ok "))
     names = [b[0] for b in info["bodies"]]
-    assert names[:2] == ["table", "object"] and "nailR" in names
+    assert names[:2] == ["table", "object"] and "faceR" in names and "bevelL" in names
     assert info["truth_fields"][:2] == ["world_t", "world_lag_s"] and "obj_pinched" in info["truth_fields"]
     truth = _reply(world, "truth").split()
     assert len(truth) == len(info["truth_fields"])

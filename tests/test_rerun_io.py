@@ -541,8 +541,8 @@ criterion = "held_at_lift_end"
 hold_s = 0.2
 """
 
-DDH_LINKS = ["palm", "proxL0", "proxL1", "distalL0", "distalL1", "tipL", "proxR0", "proxR1", "distalR0", "distalR1",
-             "tipR", "nailR"]
+DDH_PARTS = ("prox{}0", "prox{}1", "distal{}0", "distal{}1", "tip{}", "face{}", "body{}", "edge{}", "bevel{}")
+DDH_LINKS = ["palm", *(part.format(s) for s in "LR" for part in DDH_PARTS)]
 
 # plot entity -> series, for the scene's channels (scooplab/sim/ddh_scoop.py, controllers/scooping.py)
 DDH_PLOTS = {

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 from scooplab.params import Param
 from scooplab.robots import ddh
+from scooplab.robots import ddh_inertia as I
 from scooplab.robots.encoder_pll import EncoderPLL
 from scooplab.robots.odrive_axis import AxisConfig, AxisController
 from scooplab.robots.speedl import SpeedlProfile
@@ -41,44 +42,69 @@ SIDES = ("L", "R")
 AXIS_ORDER = ("L0", "L1", "R0", "R1")  # the controllers' order
 
 HAND_PARAMS: dict[str, Param] = {
-    "rotor_inertia_kg_m2": Param(4e-5, "GB54-2 rotor inertia on each motor axis, kg m^2 (estimate, not published: "
-                                 "outer rotor with magnets ~50 g at ~28 mm radius)", lo=1e-7, hi=1e-2),
-    "motor_torque_constant_nm_a": Param(0.1, "real GB54-2 torque constant for the gimbal voltage model, Nm/A "
-                                        "(estimate: a ~80 rpm/V gimbal motor, Kt = 8.27 / KV; the board's 0.04 "
-                                        "is the uncalibrated firmware default)", lo=1e-3, hi=1.0),
-    "motor_phase_resistance_ohm": Param(10.0, "GB54-2 phase resistance for the gimbal voltage model, ohm "
-                                        "(assumed, as in test_odrive_axis; never measured by the authors). Torque "
-                                        "scale s = 0.1 / (0.04 x 10) = 0.25 shaft Nm per commanded Nm, stall "
-                                        "torque 0.1 x 10 V / 10 ohm = 0.1 Nm; k = s vel_gain dt / (2 pi J) = 1.0 "
-                                        "< 2 at 1 kHz for vel_gain 1 on the bare rotor, less with the links",
-                                        lo=0.1, hi=100.0),
+    # -- the motors (T-Motor GB54-2 in gimbal mode on ODrive v3, firmware 0.5) ------------------------------------
+    "rotor_inertia_kg_m2": Param(5e-5, "GB54-2 rotor inertia on each motor axis, kg m^2. Assumed: published "
+                                 "nowhere; a ~70 g outer rotor (magnets and can) at ~25-27 mm, less for its end "
+                                 "disc: plausible 4e-5 .. 6e-5 (paper_a_evidence.md)", lo=1e-7, hi=1e-2,
+                                 evidence="assumed", plausible=(4e-5, 6e-5)),
+    "motor_torque_constant_nm_a": Param(0.318, "the GB54-2's real torque constant, Nm/A. Sourced: KV 26 rpm/V "
+                                        "(T-Motor's listing; the group's 2024 motor configuration) and ODrive's "
+                                        "Kt = 8.27 / KV; the board keeps its uncalibrated 0.04 (firmware default, "
+                                        "GB54-2.json), so shaft torque = Kt / (0.04 R) x command",
+                                        lo=1e-3, hi=1.0, evidence="sourced"),
+    "motor_phase_resistance_ohm": Param(15.0, "GB54-2 phase resistance for the gimbal voltage model, ohm. Assumed: "
+                                        "the vendor's 'internal resistance 15 ohm' does not say line-to-line (7.5 "
+                                        "per phase) or per phase (15): plausible 7.5-15. Default 15: the rig ran "
+                                        "vel_gain 1 stably through its 1000 rad/s encoder PLL, which favours the "
+                                        "low torque scale (paper_a_evidence.md). Torque scale 0.318 / (0.04 R) = "
+                                        "0.53-1.06 shaft Nm per commanded Nm; stall torque at the 10 V gimbal "
+                                        "limit 0.318 x 10 / R = 0.21-0.42 Nm", lo=0.1, hi=100.0,
+                                        evidence="assumed", plausible=(7.5, 15.0)),
     "vel_integrator_gain": Param(0.0, "ODrive vel_integrator_gain of every axis, Nm/turn: 0, paper A Sec. IV-A "
                                  "'we implement the stiffness control ... as proportional-derivative (PD) motion "
-                                 "control' (the firmware default 0.333 would wind up against gravity and contact "
-                                 "loads: a digit at pos_gain 10 crept 0.5 deg/s and tripped the 0.3 deg collision "
-                                 "check mid-air)", lo=0.0, hi=100.0),
-    "digit_mass_kg": Param(ddh.DIGIT_MASS_KG, "mass of each digit body (distal link + fingertip), kg (paper A: "
-                           "25 g per digit)", lo=1e-3, hi=0.5),
-    "link_mass_kg": Param(0.008, "mass of each proximal link and of the plain distal link, kg (assumed: printed "
-                          "links; the motors are carried by the arm)", lo=1e-4, hi=0.5),
-    "digit_friction": Param(0.5, "lateral friction of the thumb (its nail) and, unless finger_friction is set, "
-                            "the finger; pairs are products: x 0.5 table = 0.25 so the thumb slides, x 0.5 object "
-                            "= 0.25, which scoops (DESIGN: card-nail 1.0 jams, 0.25 scoops)", lo=0.0, hi=2.0),
-    "finger_friction": Param(2.0, "lateral friction of the finger (L) digit; -1 = digit_friction. 2.0: a rubbery "
-                             "fingertip pad, pair value 1.0 on the 0.5 objects (rubber on plastic 0.8-1.2), assumed: "
-                             "paper A's finger 'keeps pushing down on the object' while the thumb pushes under it, "
-                             "which it can only do by friction. Domino, 12 jittered trials each at 2 kHz: with 0.5 "
-                             "(pair 0.25) scoop 1/12, pinch 0/12; with 2.0 scoop 4/12, pinch 5/12",
-                             lo=-1.0, hi=4.0),
-    "thumb_nail_half_m": Param(0.00015, "half thickness of the thumb's nail (its flat face), m: a 0.3 mm nail "
-                               "(assumed); at the attack angle its leading edge rides ~0.17 mm above the table, "
-                               "low on a 0.75 mm card's rounded edge", lo=5e-5, hi=0.005),
-    "digit_width_m": Param(0.012, "width of the digits along the motor shafts, m (assumed)", lo=0.002, hi=0.05),
+                                 "control'. The authors' saved board file has 0.3333 (firmware default) and no "
+                                 "script changes it; see results/paper_a/integrator.md for the re-test with "
+                                 "the sourced motor and masses", lo=0.0, hi=100.0),
+    # -- the digits (printed PLA; JS-RML/ddh_hardware STL, scooplab.robots.ddh_inertia) ---------------------------
+    "digit_mass_kg": Param(I.DIGIT.mass_kg, "printed mass of each digit body (distal tip link + fingertip blade), "
+                           "kg. Sourced: the authors' STL at PLA 1.24 g/cm^3, nominal print (3 perimeters, 30 % "
+                           "infill; the band 6.2 g light - 10.1 g solid); COM 59.2 mm along l2 and 8.8 mm toward "
+                           "the tip's side, 7.75e-6 kg m^2 about it (scaled with this mass). Joint hardware: "
+                           "joint_hardware_mass_kg", lo=1e-3, hi=0.5, evidence="sourced"),
+    "proximal_link_mass_kg": Param(I.PROXIMAL.mass_kg, "printed mass of each proximal link, kg. Sourced: STL as "
+                                   "digit_mass_kg (band 3.1-5.0 g); COM 17.2 mm from the motor axis, 1.85e-6 kg m^2 "
+                                   "about it", lo=1e-4, hi=0.5, evidence="sourced"),
+    "distal_link_mass_kg": Param(I.DISTAL.mass_kg, "printed mass of each plain distal link, kg. Sourced: STL as "
+                                 "digit_mass_kg (band 1.8-2.7 g); COM midway, 4.2e-7 kg m^2 about it",
+                                 lo=1e-4, hi=0.5, evidence="sourced"),
+    "joint_hardware_mass_kg": Param(0.002, "steel carried at each bore of a link (three joints per finger, a bore on "
+                                    "each side of each): half a 6 x 10 mm dowel pin (BOM; 2.22 g steel: sourced) and "
+                                    "one 6/10 mm bearing (width not in the BOM, 0.6-1.2 g: assumed), kg, a point "
+                                    "mass on the joint axis; plausible 1.7-2.3 g", lo=0.0, hi=0.05,
+                                    evidence="assumed", plausible=(0.0017, 0.0023)),
+    "palm_mass_kg": Param(I.PALM_PRINTED_KG, "printed palm (shell, coupler, motor plates), kg. Sourced: STL (band "
+                          "0.15-0.36 kg); carried by the speed-servoed carriage, so it only loads the carriage servo",
+                          lo=0.0, hi=10.0, evidence="sourced"),
+    "digit_friction": Param(0.7, "lateral friction of both blades (bare PLA: there is no pad or nail in the BOM; "
+                            "the finger that presses on the object is the same blade as the thumb). PyBullet pairs "
+                            "are products: x 0.5 table or object = 0.35. Assumed: no sourced PLA coefficient was "
+                            "found; printed PLA on smooth plastics, laminate and paper is quoted 0.2-0.6 in "
+                            "tribology tests, so plausible 0.4-1.2 here (pairs 0.2-0.6)", lo=0.0, hi=2.0,
+                            evidence="assumed", plausible=(0.4, 1.2)),
+    "finger_friction": Param(-1.0, "lateral friction of the finger (L) blade alone; -1 = digit_friction (the "
+                             "default: the same bare PLA blade as the thumb, BOM 'Finger Tip x2'). A sensitivity "
+                             "knob, not a model constant", lo=-1.0, hi=4.0),
+    "blade_tip_face_m": Param(I.BLADE_TIP_FACE_M, "thickness of the blade at its tip, m. Sourced: finger_tip.STL "
+                              "(0.200 mm); with its back corner on the table its inner edge rides 0.2 cos(psi) "
+                              "above it", lo=5e-5, hi=0.005, evidence="sourced"),
+    "digit_width_m": Param(I.BLADE_WIDTH_M, "width of the blades along the motor shafts, m. Sourced: finger_tip.STL "
+                           "(20.0 mm)", lo=0.002, hi=0.05, evidence="sourced"),
     "encoder_model": Param("pll", "what each AxisController is fed: 'pll', the board's estimator (EncoderPLL: "
                            "16384 counts, bandwidth 1000 rad/s, 8 kHz ticks), as on the rig; or 'exact' joint "
                            "position and velocity. With 'exact' the rigid impact's velocity spike, which grows as "
                            "the step shrinks, reaches the overspeed check: at 4 kHz it tripped ODrive overspeed "
                            "errors in 7 of 10 domino scoops, at 2 kHz in none", choices=("exact", "pll")),
+    # -- the arm (UR10 under speedl) -------------------------------------------------------------------------------
     "carriage_force_n": Param(2000.0, "force limit of each carriage axis servo, N (a UR10 is motion controlled: "
                               "far stronger than the digits)", lo=1.0, hi=1e5),
     "arm_speed_max_m_s": Param(1.0, "TCP speed limit of the carriage, m/s (UR10 typical maximum tool speed)",
@@ -120,6 +146,74 @@ def _digit_geometry(side: str) -> dict[str, tuple[float, float]]:
     return {"D": (l2, 0.0), "tip": tip, "q": (q, 0.0), "phi": (math.radians(s * (ddh.BETA_DEG - 180.0)), 0.0)}
 
 
+def lumped(mass_kg: float, part: I.LinkMass, bores, hardware_kg: float, flip_y: float = 1.0):
+    """(mass kg, COM x m, COM y m, inertia about the COM kg m^2) of a printed part plus point masses at its bores.
+
+    The part's inertia scales with `mass_kg` (same shape); `bores` are (x, y) in its link frame, m; `flip_y`
+    mirrors the part's COM across the link's x axis (a left digit bends the other way).
+    """
+    pts = [(mass_kg, part.com_m[0], flip_y * part.com_m[1])] + [(hardware_kg, x, y) for x, y in bores]
+    m = sum(mi for mi, _, _ in pts)
+    cx = sum(mi * x for mi, x, _ in pts) / m
+    cy = sum(mi * y for mi, _, y in pts) / m
+    izz = I.scaled(part, mass_kg) + sum(mi * ((x - cx) ** 2 + (y - cy) ** 2) for mi, x, y in pts)
+    return m, cx, cy, izz
+
+
+def blade_links(geo: dict, tip_face_m: float, width_m: float):
+    """The blade, on two fixed links of the digit: [(name, frame origin in the digit's link frame, quaternion,
+    [(kind "capsule" | "box", size, centre in the link frame)])]; capsules lie along the width (the link's z).
+
+    The blade (finger_tip.STL): a flat inner face on the line at phi through the tip, the body 5 mm thick behind it,
+    tapering over the last 26 mm (back bevel 10.46 deg) to a `tip_face_m` tip face. PyBullet gives a box a 1 mm
+    collision margin that `changeDynamics` cannot change on a multibody link: a box collides exactly on its faces
+    only when every half extent is above 1 mm, and its corners are rounded by 1 mm (measured with getClosestPoints:
+    a 0.2 mm plate tilted 30 deg reaches 1.17 mm below its true corner). Capsules collide exactly (their margin is
+    their radius). So the wedge where the blade is under 2 mm thick (the last 9.7 mm) is a row of capsules, each
+    tangent to the inner face and the bevel, spaced 1.2 radii apart (the face ripples by < 0.2 of a radius: 1 um at
+    the tip, 0.2 mm at 9.7 mm), with two 0.01 mm capsules on the tip face's corners (so the tip face is square);
+    behind it, boxes at least 2 mm thick. Link "blade" (its frame at the tip, x along the inner face toward the tip,
+    y toward the back): the capsules, the inner face box and the 5 mm body; link "bevel" (rotated by the bevel
+    angle): the bevel's box.
+    """
+    tx, ty = geo["tip"]
+    phi, q = geo["phi"][0], geo["q"][0]
+    sb = math.copysign(1.0, math.sin(phi - q))  # the back of the blade: the side the clevis bar is on
+    t, lb, wh = tip_face_m, I.BLADE_BEVEL_LENGTH_M, width_m / 2
+    tan_b, cos_b = math.tan(math.radians(I.BLADE_BEVEL_DEG)), math.cos(math.radians(I.BLADE_BEVEL_DEG))
+
+    def inscribed(u):  # radius of the circle tangent to the face and the bevel, centred u behind the tip
+        return (t + u * tan_b) / (1.0 + 1.0 / cos_b)
+
+    half_box = 0.00101  # > PyBullet's 1 mm margin: faces exact
+    u_box = (2 * half_box - t) / tan_b  # where the wedge is 2 half_box thick
+    tiny = 1e-5
+    parts = [("capsule", (tiny, width_m - 2 * tiny), (-tiny, sb * tiny, 0.0)),
+             ("capsule", (tiny, width_m - 2 * tiny), (-tiny, sb * (t - tiny), 0.0))]
+    u = inscribed(0.0)
+    while u < u_box:
+        r = inscribed(u)
+        parts.append(("capsule", (r, width_m - 2 * r), (-u, sb * r, 0.0)))
+        u += 1.2 * r
+    body = I.BLADE_LENGTH_M - lb
+    th = I.BLADE_THICKNESS_M
+    parts.append(("box", ((I.BLADE_LENGTH_M - u_box) / 2, half_box, wh),
+                  (-(u_box + I.BLADE_LENGTH_M) / 2, sb * half_box, 0.0)))
+    parts.append(("box", (body / 2, th / 2, wh), (-(lb + body / 2), sb * th / 2, 0.0)))
+    blade = ("blade", (tx, ty, 0.0), _quat_z(phi), parts)
+    # the bevel: its outer face the line from the tip face's back corner at the bevel angle, from u_box to the body
+    n = (-math.sin(phi), math.cos(phi))
+    corner = (tx + sb * t * n[0], ty + sb * t * n[1], 0.0)
+    lo, hi = u_box / cos_b, lb / cos_b
+    bevel = ("bevel", corner, _quat_z(phi - sb * math.radians(I.BLADE_BEVEL_DEG)),
+             [("box", ((hi - lo) / 2, half_box, wh), (-(lo + hi) / 2, -sb * half_box, 0.0))])
+    return [blade, bevel]
+
+
+def _quat_z(angle: float) -> list[float]:
+    return [0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)]
+
+
 @dataclass
 class Finger:
     side: str
@@ -127,8 +221,13 @@ class Finger:
     distal: int = 0                  # plain distal link on proximal link 0
     digit: int = 0                   # digit body on proximal link 1
     constraint: int = -1
-    nail: int = -1                   # the thumb's nail link (fixed on the digit), -1 for the finger
+    blade: tuple[int, ...] = ()      # the blade's links (fixed on the digit): face, body, bevel
     geo: dict = field(default_factory=dict)
+
+    @property
+    def colliders(self) -> tuple[int, ...]:
+        """The links that touch the world: the digit (distal link and clevis bar) and its blade."""
+        return (self.digit, *self.blade)
 
 
 class DDHHand:
@@ -169,7 +268,7 @@ class DDHHand:
         p = self._p
         l1, l2 = ddh.L1_MM * MM, ddh.L2_MM * MM
         w = P["digit_width_m"]
-        m_link, m_digit, j_rotor = P["link_mass_kg"], P["digit_mass_kg"], P["rotor_inertia_kg_m2"]
+        j_rotor, hw = P["rotor_inertia_kg_m2"], P["joint_hardware_mass_kg"]
         masses, shapes, pos, orn, com, parents, jtypes, axes, inertia = [], [], [], [], [], [], [], [], []
         ident = [0.0, 0.0, 0.0, 1.0]
 
@@ -189,53 +288,58 @@ class DDHHand:
         cx = link(1.0, -1, (0, 0, 0), 0, p.JOINT_PRISMATIC, (1, 0, 0), (0, 0, 0), big)
         cy = link(1.0, -1, (0, 0, 0), cx + 1, p.JOINT_PRISMATIC, (0, 1, 0), (0, 0, 0), big)
         cz = link(1.0, -1, (0, 0, 0), cy + 1, p.JOINT_PRISMATIC, (0, 0, 1), (0, 0, 0), big)
-        self.palm = link(0.3, -1, (0, 0, 0), cz + 1, p.JOINT_FIXED, (0, 0, 1), (-0.03, 0, 0), (1e-4,) * 3,
-                         _quat_from_matrix(self.R))
+        self.palm = link(P["palm_mass_kg"], -1, (0, 0, 0), cz + 1, p.JOINT_FIXED, (0, 0, 1), (-0.03, 0, 0),
+                         (1e-4,) * 3, _quat_from_matrix(self.R))
         self.carriage = (cx, cy, cz)
-        i_prox = m_link * l1**2 / 12
-        i_dist = m_link * l2**2 / 12
+        self._width = w
+        # Each link: its printed part (ddh_inertia, mass scaled to the parameter) plus joint_hardware_mass_kg at each
+        # of its bores, as point masses on the joint axes: (mass, COM x, COM y, inertia about the COM, z).
+        prox = lumped(P["proximal_link_mass_kg"], I.PROXIMAL, [(l1, 0.0)], hw)
+        dist = lumped(P["distal_link_mass_kg"], I.DISTAL, [(0.0, 0.0), (l2, 0.0)], hw)
+        self._com_prox = prox[1:3]
         for side in SIDES:
             f = self.fingers[side]
             g = f.geo
+            sy = math.copysign(1.0, g["tip"][1])  # the digit's COM lies toward the side its tip bends to
+            dig = lumped(P["digit_mass_kg"], I.DIGIT, [(0.0, 0.0), (l2, 0.0)], hw, flip_y=sy)
             motor = (0.0, ddh.MOTOR_Y_MM[side] * MM, 0.0)
             # Two proximal links on the motor axis; the rotor inertia sits on each.
-            inert_p = (i_prox * 0.1 + 1e-7, i_prox + j_rotor, i_prox + j_rotor)
+            m, cxp, cyp, izz = prox
+            inert_p = (0.1 * izz + 1e-8, izz + j_rotor, izz + j_rotor)
             # (listed depth first: PyBullet numbers the links of createMultiBody in DFS order)
-            p0 = link(m_link, -1, motor, self.palm + 1, p.JOINT_REVOLUTE, (0, 0, 1), (l1 / 2, 0, 0), inert_p)
-            d0 = link(m_link, -1, (l1, 0, 0), p0 + 1, p.JOINT_REVOLUTE, (0, 0, 1), (l2 / 2, 0, 0),
-                      (i_dist * 0.1 + 1e-8, i_dist, i_dist))
-            p1 = link(m_link, -1, motor, self.palm + 1, p.JOINT_REVOLUTE, (0, 0, 1), (l1 / 2, 0, 0), inert_p)
-            # The digit: distal link box, fingertip bar at gamma, and (thumb) a flat face at beta at the tip.
-            tx, ty = g["tip"]
+            p0 = link(m, -1, motor, self.palm + 1, p.JOINT_REVOLUTE, (0, 0, 1), (cxp, cyp, 0), inert_p)
+            m, cxd, cyd, izz = dist
+            d0 = link(m, -1, (l1, 0, 0), p0 + 1, p.JOINT_REVOLUTE, (0, 0, 1), (cxd, cyd, 0),
+                      (0.1 * izz + 1e-9, izz, izz))
+            p1 = link(prox[0], -1, motor, self.palm + 1, p.JOINT_REVOLUTE, (0, 0, 1), (cxp, cyp, 0), inert_p)
+            # The digit: its distal link (l2) and the clevis bar along q out to the blade's base; the blade itself
+            # (inner face at phi through the tip, back bevel) rides on two fixed links: `blade_links`.
             q = g["q"][0]
             l3 = ddh.L3_MM * MM
-            # the thumb's bar stops 12 mm short of the tip, behind its nail (no blunt end in front of the face)
-            lb = l3 - (0.012 if side == "R" else 0.0)
-            half = [[l2 / 2, 0.003, w / 2], [lb / 2, 0.002, w / 2]]
-            centres = [[l2 / 2, 0, 0], [l2 + 0.5 * lb * math.cos(q), 0.5 * lb * math.sin(q), 0]]
+            bar = l3 - I.BLADE_LENGTH_M * math.cos(abs(q - g["phi"][0]))  # D to where the blade begins
+            half = [[l2 / 2, 0.003, w / 2], [bar / 2, 0.002, w / 2]]
+            centres = [[l2 / 2, 0, 0], [l2 + 0.5 * bar * math.cos(q), 0.5 * bar * math.sin(q), 0]]
             quats = [ident, p.getQuaternionFromEuler([0, 0, q])]
             shape = p.createCollisionShapeArray([p.GEOM_BOX] * len(half), halfExtents=half,
                                                 collisionFramePositions=centres, collisionFrameOrientations=quats)
-            c_dig = ((l2 / 2 + 2 * centres[1][0]) / 3, (2 * centres[1][1]) / 3, 0.0)
-            L = l2 + l3
-            i_dig = m_digit * L**2 / 12
-            dg = link(m_digit, shape, (l1, 0, 0), p1 + 1, p.JOINT_REVOLUTE, (0, 0, 1), c_dig,
-                      (i_dig * 0.2, i_dig, i_dig))
+            m, cxg, cyg, izz = dig
+            c_dig = (cxg, cyg, 0.0)
+            dg = link(m, shape, (l1, 0, 0), p1 + 1, p.JOINT_REVOLUTE, (0, 0, 1), c_dig, (0.2 * izz, izz, izz))
             f.prox, f.distal, f.digit = (p0, p1), d0, dg
             f.geo["com_digit"] = c_dig
-            if side == "R":
-                # The thumb's flat face (paper A Fig. 2): a thin nail 20 mm long ending at the tip, its face on
-                # the line at beta through the tip, its thickness behind the face (the side the tip bar is on),
-                # so the leading edge is sharp. Its own link on a fixed joint, rotated by the link frame: in
-                # PyBullet 3.2.7 a thin box given a rotated collision frame collides as if ~1 mm thicker on
-                # one side (measured with getClosestPoints); in a rotated link frame it is exact.
-                phi, hn = g["phi"][0], P["thumb_nail_half_m"]
-                nx, ny = -math.sin(phi), math.cos(phi)
-                centre = (tx - 0.010 * math.cos(phi) + hn * nx, ty - 0.010 * math.sin(phi) + hn * ny, 0.0)
-                nail_shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.010, hn, w / 2])
-                f.nail = link(0.001, nail_shape, centre, dg + 1, p.JOINT_FIXED, (0, 0, 1), (0, 0, 0),
-                              (1e-8, 3.4e-8, 3.4e-8), p.getQuaternionFromEuler([0, 0, phi]))
-                f.geo["nail_half"] = (0.010, hn, w / 2)
+            f.geo["com_distal"] = (cxd, cyd)
+            blade, f.geo["bar"], f.geo["blade_parts"] = [], bar, []
+            for name, origin, quat, parts in blade_links(g, P["blade_tip_face_m"], w):
+                f.geo["blade_parts"].append((name, parts))
+                kinds = [p.GEOM_CAPSULE if k == "capsule" else p.GEOM_BOX for k, _, _ in parts]
+                sh = p.createCollisionShapeArray(
+                    kinds, radii=[sz[0] if k == "capsule" else 0.0 for k, sz, _ in parts],
+                    lengths=[sz[1] if k == "capsule" else 0.0 for k, sz, _ in parts],
+                    halfExtents=[list(sz) if k == "box" else [0.0, 0.0, 0.0] for k, sz, _ in parts],
+                    collisionFramePositions=[list(c) for _, _, c in parts])
+                blade.append(link(1e-4, sh, origin, dg + 1, p.JOINT_FIXED, (0, 0, 1), (0, 0, 0),
+                                  (1e-9, 1e-9, 1e-9), quat))
+            f.blade = tuple(blade)
         n = len(masses)
         self.body = p.createMultiBody(
             baseMass=0.0, baseCollisionShapeIndex=-1, basePosition=list(self.origin0),
@@ -253,20 +357,19 @@ class DDHHand:
             a0, a1 = ddh.SIDE_AXES[side]
             self.motor_joints[a0], self.motor_joints[a1] = f.prox
             mu = P["finger_friction"] if side == "L" and P["finger_friction"] >= 0 else P["digit_friction"]
-            for j in (f.digit, f.nail):
-                if j >= 0:
-                    p.changeDynamics(b, j, lateralFriction=mu, restitution=0.0)
+            for j in f.colliders:
+                p.changeDynamics(b, j, lateralFriction=mu, restitution=0.0)
         # free the revolute joints of PyBullet's default velocity motors
         revolute = [j for j in range(n) if jtypes[j] == p.JOINT_REVOLUTE]
         p.setJointMotorControlArray(b, revolute, p.VELOCITY_CONTROL, forces=[0.0] * len(revolute))
-        colliding = [j for f in self.fingers.values() for j in (f.digit, f.nail) if j >= 0]
+        colliding = [j for f in self.fingers.values() for j in f.colliders]
         for i, j in enumerate(colliding):
             for k in colliding[i + 1:]:
                 p.setCollisionFilterPair(b, b, j, k, 0)
         self.set_thetas(thetas_deg)
         for side in SIDES:
             f = self.fingers[side]
-            piv_p = [l2 - l2 / 2, 0.0, 0.0]
+            piv_p = [l2 - dist[1], -dist[2], 0.0]
             c = f.geo["com_digit"]
             piv_c = [l2 - c[0], -c[1], -c[2]]
             f.constraint = p.createConstraint(b, f.distal, b, f.digit, p.JOINT_POINT2POINT, [0, 0, 0], piv_p, piv_c)
@@ -342,7 +445,8 @@ class DDHHand:
             s0, s1 = states[2 * i], states[2 * i + 1]
             c = f.geo["com_digit"]
             tx, ty = f.geo["tip"]
-            a = p.multiplyTransforms(s0[0], s0[1], [l2 / 2, 0, 0], ident)[0]
+            cd = f.geo["com_distal"]
+            a = p.multiplyTransforms(s0[0], s0[1], [l2 - cd[0], -cd[1], 0.0], ident)[0]
             d = p.multiplyTransforms(s1[0], s1[1], [l2 - c[0], -c[1], 0.0], ident)[0]
             t = p.multiplyTransforms(s1[0], s1[1], [tx - c[0], ty - c[1], 0.0], ident)[0]
             err = max(err, math.dist(a, d))
@@ -406,26 +510,37 @@ class DDHHand:
         if hasattr(self, "_drawn_cache"):
             return self._drawn_cache
         p = self._p
-        l1, l2, l3 = ddh.L1_MM * MM, ddh.L2_MM * MM, ddh.L3_MM * MM
-        w = 0.012
+        l1, l2 = ddh.L1_MM * MM, ddh.L2_MM * MM
+        w = self._width
         ident = [0, 0, 0, 1]
         # the palm: the two motor housings (GB54-2, 54 mm across) and their plate, drawn only (it does not
         # collide): 40 mm behind the motor axes, 124 mm across, 30 mm along the shafts; its centre of mass is
         # 30 mm behind the axes
         out = [("palm", self.palm, [0.01, 0, 0], ident, (0.04, 0.124, 0.03))]
+        cp = self._com_prox
         for s in SIDES:
             f = self.fingers[s]
-            c = f.geo["com_digit"]
+            c, cd = f.geo["com_digit"], f.geo["com_distal"]
             q = f.geo["q"][0]
-            out.append((f"prox{s}0", f.prox[0], [0, 0, 0], ident, (l1, 0.006, w)))
-            out.append((f"prox{s}1", f.prox[1], [0, 0, 0], ident, (l1, 0.006, w)))
-            out.append((f"distal{s}0", f.distal, [0, 0, 0], ident, (l2, 0.006, w)))
+            bar = f.geo["bar"]
+            out.append((f"prox{s}0", f.prox[0], [l1 / 2 - cp[0], -cp[1], 0], ident, (l1, 0.006, w)))
+            out.append((f"prox{s}1", f.prox[1], [l1 / 2 - cp[0], -cp[1], 0], ident, (l1, 0.006, w)))
+            out.append((f"distal{s}0", f.distal, [l2 / 2 - cd[0], -cd[1], 0], ident, (l2, 0.006, w)))
             out.append((f"distal{s}1", f.digit, [l2 / 2 - c[0], -c[1], 0], ident, (l2, 0.006, w)))
-            mid = [l2 + 0.5 * l3 * math.cos(q) - c[0], 0.5 * l3 * math.sin(q) - c[1], 0]
-            out.append((f"tip{s}", f.digit, mid, p.getQuaternionFromEuler([0, 0, q]), (l3, 0.004, w)))
-            if f.nail >= 0:
-                hx, hy, hz = f.geo["nail_half"]
-                out.append((f"nail{s}", f.nail, [0, 0, 0], ident, (2 * hx, 2 * hy, 2 * hz)))
+            mid = [l2 + 0.5 * bar * math.cos(q) - c[0], 0.5 * bar * math.sin(q) - c[1], 0]
+            out.append((f"tip{s}", f.digit, mid, p.getQuaternionFromEuler([0, 0, q]), (bar, 0.004, w)))
+            for j, (name, parts) in zip(f.blade, f.geo["blade_parts"], strict=True):
+                boxes = [(sz, c) for k, sz, c in parts if k == "box"]
+                names = ("face", "body") if name == "blade" else (name,)
+                for label, (half, centre) in zip(names, boxes, strict=True):
+                    out.append((f"{label}{s}", j, list(centre), ident, tuple(2 * h for h in half)))
+                caps = [(sz, c) for k, sz, c in parts if k == "capsule"]
+                if caps:  # the capsule row drawn as the wedge's box hull
+                    xs = [c[0] for _, c in caps]
+                    ys = [c[1] + sgn * sz[0] for sz, c in caps for sgn in (-1, 1)]
+                    centre = [(min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2, 0.0]
+                    size = (max(xs) - min(xs) + 0.0002, max(ys) - min(ys), w)
+                    out.append((f"edge{s}", j, centre, ident, size))
         self._drawn_cache = out
         return out
 

@@ -178,7 +178,7 @@ class DDHScoopPlant(SimPlant):
         self._k = 0
         self.broken = False
         self._pinched_once = False
-        self._digits = {j: s for s, f in self.hand.fingers.items() for j in (f.digit, f.nail) if j >= 0}
+        self._digits = {j: s for s, f in self.hand.fingers.items() for j in f.colliders}
         self._read_state()
         return self.observe()
 
