@@ -401,3 +401,134 @@ def test_phase_sequence_on_logged_observations(path):
     assert collision_tick is not None and obs.time_s[collision_tick] == pytest.approx(logged.time_s)
     assert ctrl.collision["a2_deg"] - ctrl.collision["a2_init_deg"] > ctrl.params["collision_threshold_deg"]
     assert log.meta["outcome"] in ("success", "failure")
+
+
+# --- the fragile objects' two readings of "lowering both the P-gains and D-gains" (issue 13) --------------------
+FRAGILE = ("finger_slam_disarmed", "fragile_vel_gain", "fragile_reading_role")
+FINGER, THUMB = ddh.SIDE_AXES["L"], ddh.SIDE_AXES["R"]
+OPEN = 0.32  # deg: the cracker's thumb sits at a2 44.08 deg, 0.35 deg short of the singular pose
+
+
+def _drive(ctrl, n: int, collide_at: int, sag_turns_s: float = 0.05):
+    """Like `run`, but the finger's axes drift (a limp finger sagging) at sag_turns_s while its commanded
+    pos_gain is 0, so that input_pos following the axes' own readings is visible."""
+    pos = dict(ctrl.setpoints()["prescoop"])
+    z, vz, trace = Z0, 0.0, []
+    for k in range(n):
+        seen = open_a2(pos, "R", OPEN) if k >= collide_at else pos
+        obs = {"t": k * DT, "tcp.x": 0.0, "tcp.y": 0.0, "tcp.z": z, "tcp.vx": 0.0, "tcp.vz": vz}
+        for a in AXES:
+            obs[f"{a}.pos"], obs[f"{a}.vel"] = seen[a], 0.0
+        cmd = ctrl.step(obs)
+        trace.append((obs, cmd))
+        for a in AXES:
+            limp = a in FINGER and cmd[f"{a}.pos_gain"] == 0.0 and cmd[f"{a}.vel_gain"] == 0.0
+            pos[a] = pos[a] + sag_turns_s * DT if limp else cmd[f"{a}.input_pos"]
+        vz += max(-cmd["arm.acc"] * DT, min(cmd["arm.acc"] * DT, cmd["arm.vz"] - vz))
+        z += vz * DT
+    return trace
+
+
+def test_fragile_variants_are_declared_and_off_by_default():
+    d = defaults(Scooping.PARAMS)
+    assert (d["finger_slam_disarmed"], d["fragile_vel_gain"], d["fragile_reading_role"]) == (False, -1.0, "")
+    assert Scooping.PARAMS["fragile_reading_role"].choices == ("", "primary", "alternative")
+    for name in FRAGILE:
+        assert name not in DirectPinch.PARAMS  # the pinch has no fragile reading
+    # the defaults, and a log's parameters from before these existed, command what the script does
+    base = config("hss_cracker")
+    old = {k: v for k, v in base.items() if k not in FRAGILE}
+    a = run(Scooping(base), 2000, collide_at=600, delta_deg=OPEN)
+    b = run(Scooping(old), 2000, collide_at=600, delta_deg=OPEN)
+    assert [c for _, c in a] == [c for _, c in b]
+    assert {c[f"{x}.vel_gain"] for _, c in a for x in AXES} == {1.0}
+    assert not Scooping(base).finger_disarmed() and Scooping(base).fragile_vel_gain() is None
+
+
+def test_disarmed_finger_has_no_gains_for_the_slam_and_the_scoop_stiffness_from_the_collision():
+    P = config("hss_cracker", finger_slam_disarmed=True)  # finger 5 / 5 / 80, thumb 10 / 20 / 80
+    ctrl = Scooping(P)
+    k_c = 600
+    trace = _drive(ctrl, 2500, collide_at=k_c)
+    k_slam, k_lift = first_tick(trace, ScoopPhase.SLAM), first_tick(trace, ScoopPhase.LIFT)
+    assert k_slam == 200 and first_tick(trace, ScoopPhase.SCOOP) == k_c
+    pre, grasp = ctrl.setpoints()["prescoop"], ctrl.setpoints()["grasp"]
+    for k, (obs, c) in enumerate(trace):
+        fin = {(c[f"{a}.pos_gain"], c[f"{a}.vel_gain"], c[f"{a}.bandwidth"]) for a in FINGER}
+        thu = {(c[f"{a}.pos_gain"], c[f"{a}.vel_gain"]) for a in THUMB}
+        if k < k_slam:  # initialize_pose: armed at the prescoop stiffness
+            assert fin == {(5.0, 1.0, 100.0)} and thu == {(10.0, 1.0)}
+            assert all(c[f"{a}.input_pos"] == pre[a] for a in FINGER)
+        elif k < k_c:  # disarm('L'): zero P, zero D; the set point follows the axis (the board re-arms from it)
+            assert fin == {(0.0, 0.0, 100.0)} and thu == {(10.0, 1.0)}
+            assert all(c[f"{a}.input_pos"] == obs[f"{a}.pos"] for a in FINGER)
+        elif k < k_lift:  # arm(pos_gain=fg_scp_stiff, BW=digits_spd, finger='L'): vel_gain 1, scoop stiffness
+            assert fin == {(5.0, 1.0, 100.0)} and thu == {(20.0, 1.0)}
+            assert all(c[f"{a}.input_pos"] == grasp[a] for a in AXES)
+        else:
+            assert fin == {(80.0, 1.0, 100.0)} and thu == {(80.0, 1.0)}
+    sagged = trace[k_c - 1][0]
+    assert all(sagged[f"{a}.pos"] > pre[a] + 0.01 for a in FINGER)  # the drift was followed, not fought
+    # the arm and the thumb are the script's, tick for tick
+    plain = _drive(Scooping(config("hss_cracker")), 2500, collide_at=k_c)
+    keep = [f for f in COMMAND_FIELDS if not f.startswith(("L0.", "L1."))]
+    assert [[c[f] for f in keep] for _, c in trace] == [[c[f] for f in keep] for _, c in plain]
+
+
+def test_an_abort_during_the_disarmed_slam_leaves_the_finger_disarmed():
+    ctrl = Scooping(config("hss_cracker", finger_slam_disarmed=True, approach_timeout_s=0.5,
+                           approach_travel_m=1.0))
+    trace = run(ctrl, 1200)  # no collision
+    k = first_tick(trace, ScoopPhase.ABORTED)
+    assert k == 700 and ctrl.finger_disarmed()
+    for _, c in trace[200:]:
+        assert all((c[f"{a}.pos_gain"], c[f"{a}.vel_gain"]) == (0.0, 0.0) for a in FINGER)
+        assert c["arm.vz"] == 0.0 or int(c["phase"]) == ScoopPhase.SLAM
+    # an abort before the slam (digits never settled) never disarmed it
+    ctrl = Scooping(config("hss_cracker", finger_slam_disarmed=True, settle_timeout_s=0.5))
+    trace = run(ctrl, 700, moving_until=10.0)
+    assert int(trace[-1][1]["phase"]) == ScoopPhase.ABORTED and not ctrl.finger_disarmed()
+    assert trace[-1][1]["L0.pos_gain"] == 5.0 and trace[-1][1]["L0.vel_gain"] == 1.0
+
+
+def test_fragile_vel_gain_lowers_the_initial_and_scoop_phases_only():
+    k_c = 600
+    low = run(Scooping(config("hss_cracker", fragile_vel_gain=0.15)), 2500, collide_at=k_c, delta_deg=OPEN)
+    plain = run(Scooping(config("hss_cracker")), 2500, collide_at=k_c, delta_deg=OPEN)
+    early = (ScoopPhase.PRESCOOP, ScoopPhase.SLAM, ScoopPhase.SCOOP)
+    seen = set()
+    for (_, c), (_, p) in zip(low, plain, strict=True):
+        phase = int(c["phase"])
+        seen.add(phase)
+        assert {c[f"{a}.vel_gain"] for a in AXES} == ({0.15} if phase in early else {1.0})
+        # nothing else changes: set points, P-gains, bandwidths, the arm
+        assert {f: v for f, v in c.items() if not f.endswith(".vel_gain")} == \
+               {f: v for f, v in p.items() if not f.endswith(".vel_gain")}
+    assert seen == {0, 1, 2, 3, 4}
+    # an abort keeps the prescoop commands, lowered too
+    ab = run(Scooping(config("hss_cracker", fragile_vel_gain=0.1, approach_timeout_s=0.3,
+                             approach_travel_m=1.0)), 800)
+    assert int(ab[-1][1]["phase"]) == ScoopPhase.ABORTED and ab[-1][1]["R1.vel_gain"] == 0.1
+
+
+def test_both_readings_together_rearm_at_the_scoop_phases_vel_gain():
+    ctrl = Scooping(config("hss_doritos", finger_slam_disarmed=True, fragile_vel_gain=0.1))
+    trace = _drive(ctrl, 2500, collide_at=600)
+    c = trace[600][1]
+    assert (c["L0.pos_gain"], c["L0.vel_gain"], c["R0.vel_gain"]) == (2.0, 0.1, 0.1)
+    assert (trace[599][1]["L1.pos_gain"], trace[599][1]["L1.vel_gain"]) == (0.0, 0.0)
+
+
+def test_default_commands_reproduce_the_golden_scoop_log_bit_for_bit():
+    """The golden paper A scooping log was recorded before the fragile readings existed: the controller,
+    given its logged parameters (without the new keys) and observations, commands exactly what it logged."""
+    from scooplab.log.mcap_io import read_trial
+    from scooplab.replay import replay_controller
+
+    (path,) = [p for p in GOLDEN_A if p.name.startswith("scooping__")]
+    log = read_trial(path)
+    verdict = replay_controller(log)
+    assert verdict.ok, verdict.detail
+    with_defaults = {k: defaults(Scooping.PARAMS)[k] for k in FRAGILE}  # the new keys at their defaults
+    verdict = replay_controller(log, overrides=with_defaults)
+    assert verdict.ok, verdict.detail

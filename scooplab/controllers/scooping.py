@@ -21,6 +21,21 @@ Roles (top-down scooping, as in the script): the left finger "L" is the *finger*
 the right finger "R" the *thumb* (slides on the surface and penetrates under it); collision is watched on
 the thumb. The fingertip kinematics, frames and calibration are ``scooplab.robots.ddh``'s.
 
+Two declared readings of paper A's fragile-object gains ("suitably lowering both the P-gains ... and D-gains",
+Sec. IV-B), both off by default (the script as it runs: vel_gain 1 in every phase):
+
+- ``finger_slam_disarmed``: the authors' commented-out fragile option. ``hss_test.ipynb`` follows
+  ``initialize_pose`` with ``# gripper.disarm('L') # for fragile`` (``ddh.py`` ``disarm``: ``requested_state =
+  AXIS_STATE_IDLE``, no torque: zero P and zero D), and ``simple_scoop`` re-arms the finger on the collision with
+  ``# self.ddh.arm(pos_gain=self.fg_scp_stiff, BW=self.digits_spd, finger='L') #for fragile`` (``arm``'s
+  default ``vel_gain=1``). The command has no axis-state field, so the finger's two axes get ``pos_gain`` 0 and
+  ``vel_gain`` 0 from the slam's first tick to the collision detection, their ``input_pos`` following their own
+  ``pos`` reading (a board re-arms from ``pos_estimate``: ODrive 0.5 ``axis.cpp``); from the collision on the
+  SCOOP phase's commands apply (finger_scoop_stiffness, the phase's vel_gain, digits_speed).
+- ``fragile_vel_gain``: a lowered ``vel_gain`` on all four axes in the phases of Table I's "initial" gains and
+  the scoop (PRESCOOP, SLAM, SCOOP, and ABORTED, which keeps the prescoop commands); LIFT and HOLD (Table I's
+  "final" gains, the same in its high- and low-gain rows) keep ``vel_gain``.
+
 What this adds to the script: a PRESCOOP phase that waits for the digits to settle on their set points
 before the slam (the script's blocking ``set_pose`` gave them that time), an approach deadline and a travel
 budget (no collision by then: ABORTED, arm stopped), and a lift closed on the measured TCP height instead of
@@ -280,6 +295,30 @@ PARAMS: dict[str, Param] = {
                          f"lift_dist of {_CFG}", lo=0.0, hi=1.0),
     "vel_gain": Param(1.0, "ODrive vel_gain of every axis, all phases, Nm/(turn/s); the driver's Gripper.arm "
                       "default (the script never changes it)", lo=0.0, hi=10.0),
+    "finger_slam_disarmed": Param(
+        False, "true: the finger (L) is disarmed for the slam and re-armed at the collision, the authors' "
+        "commented-out fragile option (`# gripper.disarm('L') # for fragile` after initialize_pose in "
+        "script/hss_test.ipynb; `# self.ddh.arm(pos_gain=self.fg_scp_stiff, BW=self.digits_spd, finger='L') "
+        "#for fragile` in simple_scoop, script/scooping_primitives.py; both committed commented out with "
+        "hss_cracker.yaml and hss_doritos.yaml, JS-RML/high_speed_scooping 0fa3a94; whether they ran for Table I "
+        "is not recorded). From the slam's first tick to the collision detection its axes get pos_gain 0 and "
+        "vel_gain 0 (ddh.py disarm: AXIS_STATE_IDLE, zero P and zero D; the command has no state field), input_pos "
+        "following their own pos reading (a board re-arms from pos_estimate); from the collision the scoop phase's "
+        "commands (finger_scoop_stiffness, that phase's vel_gain: arm()'s default 1 unless fragile_vel_gain is set, "
+        "digits_speed). Default false: the script as it runs"),
+    "fragile_vel_gain": Param(
+        -1.0, "ODrive vel_gain of all four axes in the prescoop, slam and scoop phases (Table I's 'initial' gains "
+        "and the scoop; an aborted trial keeps the prescoop commands), Nm/(turn/s); the lift and hold (Table I's "
+        "'final' gains, equal in its high- and low-gain rows) keep vel_gain. Negative (default -1): off, vel_gain "
+        "in every phase. Paper A gives no D value ('lowering both the P-gains ... and D-gains', Sec. IV-B) and the "
+        "ICRA script keeps vel_gain 1; the group's 2024 follow-up on other boards and arm "
+        "(JS-RML/Advanced-high-speed-scooping, GRIPPER/OBJECTS/Cracker.py 0.15, Chip.py 0.1) sets one value on all "
+        "four axes before and after the collision: the practice, not a value for this rig", lo=-1.0, hi=10.0),
+    "fragile_reading_role": Param(
+        "", "which reading of a Table I row this condition is, as its protocol declares before the run: "
+        "'primary' (the reading the report's findings use), 'alternative' (shown beside the paper's row, never "
+        "used for a finding), '' (the row's only reading); changes no command, only labels the trials",
+        choices=("", "primary", "alternative")),
     **safety_params(),
 }
 
@@ -453,15 +492,47 @@ class Scooping(SlamSequence):
         fa, ta = ddh.SIDE_AXES[FINGER_SIDE], ddh.SIDE_AXES[THUMB_SIDE]
         return {fa[0]: f, fa[1]: f, ta[0]: th, ta[1]: th}
 
+    def reset(self) -> None:
+        super().reset()
+        P = self.params
+        # .get: a log recorded before these parameters existed replays with the behaviour it was recorded with
+        self._disarm_finger = bool(P.get("finger_slam_disarmed", False))
+        self._slam_begun = False
+
+    def fragile_vel_gain(self) -> float | None:
+        """The vel_gain of the prescoop, slam and scoop phases when ``fragile_vel_gain`` is set, else None."""
+        v = float(self.params.get("fragile_vel_gain", -1.0))
+        return v if v >= 0.0 else None
+
     def _digit_plan(self) -> dict[int, dict[str, float]]:
         P = self.params
         sp = self.setpoints()
         vg, bw = P["vel_gain"], P["digits_speed"]
-        pre = self._digits(sp["prescoop"], self._gains("prescoop"), vg, bw)
-        scoop = self._digits(sp["grasp"], self._gains("scoop"), vg, bw)
+        low = self.fragile_vel_gain()
+        vg_early = vg if low is None else low  # Table I's "initial" gains and the scoop
+        pre = self._digits(sp["prescoop"], self._gains("prescoop"), vg_early, bw)
+        scoop = self._digits(sp["grasp"], self._gains("scoop"), vg_early, bw)
         grasp = self._digits(sp["grasp"], self._gains("grasp"), vg, bw)
         S = ScoopPhase
         return {S.PRESCOOP: pre, S.SLAM: pre, S.ABORTED: pre, S.SCOOP: scoop, S.LIFT: grasp, S.HOLD: grasp}
+
+    def finger_disarmed(self) -> bool:
+        """The finger's axes carry no commanded torque now: ``finger_slam_disarmed``, the slam begun and no
+        collision detected yet (an abort during the slam leaves the finger disarmed)."""
+        return self._disarm_finger and self._slam_begun and self.collision is None
+
+    def step(self, obs: dict[str, float]) -> dict[str, float]:
+        cmd = super().step(obs)
+        if not self._disarm_finger:
+            return cmd
+        if int(self.phase) == ScoopPhase.SLAM:
+            self._slam_begun = True
+        if self.finger_disarmed():
+            for a in ddh.SIDE_AXES[FINGER_SIDE]:
+                cmd[f"{a}.input_pos"] = float(obs[f"{a}.pos"])
+                cmd[f"{a}.pos_gain"] = 0.0
+                cmd[f"{a}.vel_gain"] = 0.0
+        return cmd
 
     def _watched_a2(self, obs: dict[str, float]) -> float:
         return finger_a2_deg(obs, THUMB_SIDE)
