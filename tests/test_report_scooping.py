@@ -18,6 +18,7 @@ from scooplab.report.scooping import (
     comparisons,
     findings,
     prepare,
+    readings_table,
     row_labels,
     scooping_report,
     table1,
@@ -219,6 +220,131 @@ def test_interaction_duration(seconds, expected):
     assert r.interaction_max_s == pytest.approx(seconds)
     none = _by_claim(findings(Trials().add(1, failure=3).frame()), "interaction")
     assert none.reproduced is None
+
+
+# -------------------------------------------------------------------- the fragile rows' declared readings
+DISARMED = {"finger_slam_disarmed": True, "fragile_reading_role": "primary"}
+LOW_VG = {"fragile_vel_gain": 0.15, "fragile_reading_role": "alternative"}
+
+
+def _fragile_run(primary=(18, 2), alternative=(2, 18), high=(3, 17), roles=("primary", "alternative")):
+    """The cracker's high-gain row, and its low-gain row in two readings (finger disarmed; vel_gain 0.15)."""
+    t = Trials().add(6, success=high[0], failure=high[1])
+    t.add(ROWS[7] | DISARMED | {"fragile_reading_role": roles[0]}, success=primary[0], failure=primary[1])
+    t.add(ROWS[7] | LOW_VG | {"fragile_reading_role": roles[1]}, success=alternative[0], failure=alternative[1])
+    return t.frame()
+
+
+def test_the_declared_primary_fills_the_paper_row_and_the_alternative_is_shown_beside_it():
+    trials = _fragile_run()
+    d = prepare(trials)
+    assert d["reading"].tolist() == [""] * 20 + ["disarmed"] * 20 + ["low_vel_gain=0.15"] * 20
+    assert d["table_row"].tolist() == [6] * 20 + [7] * 20 + [-1] * 20
+    assert d["variant_of"].tolist() == [-1] * 40 + [7] * 20
+    r = table1(trials).iloc[7]
+    assert (r.successes, r.trials, r.reading, r.reading_role) == (18, 20, "disarmed", "primary")
+    assert table1(trials)["trials"].sum() == 40  # the alternative is in no Table I row
+    rd = readings_table(d)
+    assert rd["row"].tolist() == [8, 8] and rd["label"].tolist() == ["cracker, scoop, low gains"] * 2
+    assert rd["reading"].tolist() == ["disarmed", "low_vel_gain=0.15"]
+    assert rd["role"].tolist() == ["primary", "alternative"] and rd["used_for_findings"].tolist() == [True, False]
+    assert rd["successes"].tolist() == [18, 2] and set(rd["paper_successes"]) == {18}  # one paper row, twice
+    assert rd["versus_row"].tolist() == [7, 7] and rd["versus_successes"].tolist() == [3, 3]
+    assert rd["versus_p"].iloc[1] == pytest.approx(fisher_exact([[2, 18], [3, 17]])[1])
+    text = scooping_report(trials, None, "table")
+    assert "Trials not in Table I: none." in text and "Alternative readings: 20 trials" in text
+    assert "Declared readings of a Table I row" in text
+    lines = text.splitlines()
+    (i,) = [k for k, x in enumerate(lines) if "finger disarmed for the slam, re-armed at the collision (primary)" in x]
+    nxt = lines[i + 1]  # the alternative right below its row, beside the same paper numbers
+    assert "vel_gain 0.15 before the grasp (alternative, not used by the findings)" in nxt
+    assert "2/20 10%" in nxt and "18/20 90%" in nxt and "18/20 90%" in lines[i]
+
+
+def test_the_finding_uses_the_declared_primary_never_the_reading_that_matches():
+    cracker = _by_claim(findings(_fragile_run()), "cracker")
+    assert cracker.reproduced is True and "sim low gains 18/20 vs high gains 3/20" in cracker.statistic
+    assert "finger disarmed for the slam" in cracker.claim and "declared primary" in cracker.claim
+    assert "not used for this finding: the alternative reading 'vel_gain 0.15 before the grasp'" in \
+        cracker.statistic
+    # the same trials with the roles the other way round: the finding follows the declaration, not the numbers
+    swapped = _by_claim(findings(_fragile_run(roles=("alternative", "primary"))), "cracker")
+    assert swapped.reproduced is False and "sim low gains 2/20 vs high gains 3/20" in swapped.statistic
+    assert "vel_gain 0.15 before the grasp; the protocol's declared primary" in swapped.claim
+
+
+def test_several_readings_without_a_declared_primary_are_never_picked():
+    trials = _fragile_run(roles=("", ""))
+    d = prepare(trials)
+    assert (d.loc[d["object"] == "cracker", "table_row"] == 6).sum() == 20  # the high-gain row is untouched
+    low = d[d["reading"] != ""]
+    assert (low["table_row"] == -1).all() and (low["variant_of"] == -1).all()
+    assert low["why"].str.contains("no declared primary").all()
+    text = scooping_report(trials, None, "table")
+    assert "Trials not in Table I: 40" in text and "does not pick one" in text
+    cracker = _by_claim(findings(trials), "cracker")
+    assert cracker.reproduced is None and "no reading used" in cracker.claim
+    # two primaries of different readings: the same refusal
+    d = prepare(_fragile_run(roles=("primary", "primary")))
+    assert d["why"].str.contains("several declared primaries").sum() == 40
+
+
+def test_a_run_without_readings_reports_as_before():
+    d = prepare(full_run())
+    assert (d["variant_of"] == -1).all() and set(d["reading"]) == {""} and set(d["reading_role"]) == {""}
+    assert readings_table(d).empty
+    text = scooping_report(full_run(), None, "table")
+    assert "Declared readings" not in text and "Alternative readings" not in text
+    assert "P-gains only (vel_gain as configured); the run's only reading" in _by_claim(findings(full_run()),
+                                                                                         "cracker").claim
+
+
+def test_the_shipped_protocol_declares_one_primary_and_one_alternative_per_fragile_low_gain_row():
+    """protocols/scooping/table1.toml's trials, given outcomes here (nothing is simulated), map to the 13 rows
+    plus one alternative reading beside each fragile low-gain row, with the paper's trial counts."""
+    from scooplab.protocol import load
+
+    protocol = load(Path(__file__).parents[1] / "protocols" / "scooping" / "table1.toml")
+    rows = [{"trial_id": s.trial_id, "paper": "A", "scene": "ddh_scoop", "controller": s.controller,
+             "outcome": "success", **s.params} for s in protocol.trials()]
+    d = prepare(pd.DataFrame(rows))
+    assert (d["why"] == "").all(), set(d["why"])
+    table = table1(pd.DataFrame(rows))
+    assert table["trials"].tolist() == [30] * 6 + [20] * 4 + [10, 10, 15] == table["paper_trials"].tolist()
+    rd = readings_table(d)
+    assert rd["label"].tolist() == ["cracker, scoop, low gains"] * 2 + ["chip, scoop, low gains"] * 2
+    assert rd["reading"].tolist() == ["disarmed", "low_vel_gain=0.15", "disarmed", "low_vel_gain=0.1"]
+    assert rd["role"].tolist() == ["primary", "alternative"] * 2 and rd["trials"].tolist() == [20] * 4
+    high = d[d["table_row"].isin([6, 8])]
+    assert set(high["reading"]) == {""} and set(high["reading_role"]) == {""}  # the high-gain rows as they were
+
+
+# ------------------------------------------------------------------------------------------ model constants
+def test_constant_status_from_the_declaration_or_its_doc():
+    from scooplab.report.scooping_data import doc_status
+
+    assert doc_status("anything", "assumed") == ("assumed", "declared")
+    assert doc_status("Sourced: the STL, 1.24 g/cm3")[0] == "sourced"
+    assert doc_status("rotor inertia. Assumed: the outer rotor's magnets; not calibrated")[0] == "assumed"
+    assert doc_status("fitted by a study, calibrated on rows 1-3")[0] == "calibrated"
+    assert doc_status("assumed at first, then calibrated")[0] == "assumed"  # the doc opens with it
+    assert doc_status("an estimate, assumed, then calibrated") == ("", "several status words, none decisive")
+    assert doc_status("force limit of the carriage, N") == ("", "doc says neither")
+    assert doc_status("") == ("", "doc says neither")
+
+
+def test_the_report_lists_the_models_constants_by_status_with_logged_values():
+    from scooplab.report.scooping_data import model_constants
+
+    trials = full_run()
+    trials["rotor_inertia_kg_m2"] = 5e-5
+    table = model_constants(prepare(trials))
+    assert set(table["status"]) <= {"", "sourced", "assumed", "calibrated"} and len(table)
+    assert (table["owner"] == "ddh_scoop").all()  # the model: the scene's declarations
+    row = table[table["name"] == "rotor_inertia_kg_m2"]
+    if len(row):
+        assert row["value"].iloc[0] == "5e-05"
+    assert "Model constants by evidence" in scooping_report(trials, None, "table")
 
 
 # ------------------------------------------------------------------------------------------------ formats

@@ -12,7 +12,6 @@ from pathlib import Path
 import pandas as pd
 
 from . import render
-from .constants import evidence_line
 from .scooping_data import (
     ALPHA,
     COMPARISON_COLUMNS,
@@ -20,15 +19,20 @@ from .scooping_data import (
     METHOD_NAMES,
     OBJECT_NAMES,
     PAPER_GAINS,
+    READINGS_COLUMNS,
     TABLE1_COLUMNS,
     _gains_text,
     _same_gains,
     _table,
     assign_rows,
     comparisons,
+    constants_line,
     fisher_p,
+    model_constants,
     not_in_table,
     prepare,
+    reading_text,
+    readings_table,
     row_labels,
     table1,
 )
@@ -40,13 +44,16 @@ from .tactile_findings import Finding
 __all__ = [
     "ALPHA",
     "COMPARISON_COLUMNS",
+    "READINGS_COLUMNS",
     "TABLE1_COLUMNS",
     "Finding",
     "assign_rows",
     "comparisons",
     "findings",
     "fisher_p",
+    "model_constants",
     "prepare",
+    "readings_table",
     "row_labels",
     "scooping_report",
     "table1",
@@ -76,11 +83,47 @@ def _problems_cell(r: pd.Series) -> str:
     return ", ".join(parts)
 
 
-def display_table(table: pd.DataFrame) -> pd.DataFrame:
+def _reading_cell(key: object, role: object, used: bool = True) -> str:
+    if key is None or (isinstance(key, float) and pd.isna(key)):
+        return ""
+    who = "alternative, not used by the findings"
+    if used:
+        who = "primary" if role == "primary" else "only reading"
+    return f"{reading_text(str(key))} ({who})"
+
+
+def display_table(table: pd.DataFrame, readings: pd.DataFrame | None = None) -> pd.DataFrame:
     """Table I as strings in the paper's layout: object, method, thumb speed, slamming speed sim / paper
     (m/s), P-gains (finger, thumb) initial -> final, attack angle sim / paper (deg), successes sim and paper
-    with Wilson 95 % intervals (%), and the aborted / error / broken trials where the run has any."""
+    with Wilson 95 % intervals (%), and the aborted / error / broken trials where the run has any.
+
+    With ``readings`` (:func:`readings_table`) holding declared readings, a ``reading`` column names the one
+    filling each such row, and every alternative reading gets its own line right below its paper row, beside
+    the same paper numbers."""
     t = table
+    disp = _display_rows(t)
+    if readings is None or not len(readings):
+        return disp
+    declared = set(readings["row"])
+    disp.insert(3, "reading", [_reading_cell(r["reading"], r["reading_role"]) if i + 1 in declared else ""
+                               for i, r in t.iterrows()])
+    out = []
+    for (i, _), (_, line) in zip(t.iterrows(), disp.iterrows(), strict=True):
+        out.append(line)
+        for _, alt in readings[(readings["row"] == i + 1) & ~readings["used_for_findings"]].iterrows():
+            extra = line.copy()
+            extra["reading"] = _reading_cell(alt["reading"], alt["role"], used=False)
+            for col in ("slam m/s sim/pap", "psi deg sim/pap"):
+                extra[col] = ""
+            extra["success sim [95% CI]"] = _rate_cell(alt["successes"], alt["trials"], alt["ci_low_pct"],
+                                                       alt["ci_high_pct"])
+            if "not success" in extra.index:
+                extra["not success"] = _problems_cell(alt)
+            out.append(extra)
+    return pd.DataFrame(out).reset_index(drop=True)
+
+
+def _display_rows(t: pd.DataFrame) -> pd.DataFrame:
     disp = pd.DataFrame({
         "object": [OBJECT_NAMES.get(o, o) for o in t["object"]],
         "method": [METHOD_NAMES.get(m, m) for m in t["method"]],
@@ -99,6 +142,26 @@ def display_table(table: pd.DataFrame) -> pd.DataFrame:
     if any(problems):
         disp["not success"] = problems
     return disp
+
+
+def display_readings(readings: pd.DataFrame) -> pd.DataFrame:
+    """The declared readings beside their one paper row: row, reading, role, whether the findings use it,
+    sim successes [Wilson 95 %], broken, the paper's row, and the sim against the row the paper compares it with
+    (two-sided Fisher p)."""
+    r = readings
+    return pd.DataFrame({
+        "row": [f"{int(i)} {lab}" for i, lab in zip(r["row"], r["label"], strict=True)],
+        "reading": list(r["reading_text"]),
+        "role": [x or "-" for x in r["role"]],
+        "findings": ["used" if u else "not used" for u in r["used_for_findings"]],
+        "success sim [95% CI]": [_rate_cell(a, n, lo, hi) for a, n, lo, hi in
+                                 zip(r["successes"], r["trials"], r["ci_low_pct"], r["ci_high_pct"], strict=True)],
+        "broken": [str(int(b)) for b in r["broken"]],
+        "paper": [f"{int(a)}/{int(n)}" for a, n in zip(r["paper_successes"], r["paper_trials"], strict=True)],
+        "vs row (sim)": ["-" if pd.isna(v) else f"{int(v)}: {int(a)}/{int(n)}, p {format_p(p)}"
+                         for v, a, n, p in zip(r["versus_row"], r["versus_successes"], r["versus_trials"],
+                                               r["versus_p"], strict=True)],
+    })
 
 
 def display_comparisons(comp: pd.DataFrame) -> pd.DataFrame:
@@ -161,28 +224,43 @@ def _notes(d: pd.DataFrame, table: pd.DataFrame) -> str:
     if empty:
         lines.append(f"Rows without valid trials in this run: {'; '.join(empty)}.")
     rest = not_in_table(d)
-    lines.append("Trials not in Table I: " + ("none." if not rest else f"{int((d['table_row'] < 0).sum())}"))
+    outside = int(((d["table_row"] < 0) & (d["variant_of"] < 0)).sum())
+    lines.append("Trials not in Table I: " + ("none." if not rest else f"{outside}"))
     lines += [f"  {x}" for x in rest]
+    alt = int((d["variant_of"] >= 0).sum())
+    if alt:
+        lines.append(f"Alternative readings: {alt} trials, shown beside their paper row (the protocol's "
+                     "fragile_reading_role), in no comparison or finding.")
     if "loop_hz_mean" in d.columns and d["loop_hz_mean"].notna().any():  # trials of a real-time (rig) plant
         hz = pd.to_numeric(d["loop_hz_mean"], errors="coerce").dropna()
         p99 = pd.to_numeric(d["loop_dt_p99_s"], errors="coerce").dropna()
         late = pd.to_numeric(d["loop_late_max_s"], errors="coerce").dropna()
         lines.append(f"Rig control loop over {len(hz)} trials: {hz.mean():.0f} Hz mean (min {hz.min():.0f}), period "
                      f"p99 {1e3 * p99.max():.2f} ms, worst lateness {1e3 * late.max():.1f} ms.")
-    lines.append(evidence_line(d))
+    lines.append(constants_line(d))
     return "\n".join(x for x in lines if x)
 
 
-def _sections(table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+READINGS_HEAD = ("Declared readings of a Table I row beside the paper's one row (the fragile objects' low gains: "
+                 "\"lowering both the P-gains and D-gains\"); the findings use the protocol's primary only")
+
+
+def _sections(table: pd.DataFrame, readings: pd.DataFrame | None = None) -> list[tuple[str, pd.DataFrame]]:
     """The displayed tables, with only the Table I rows the run has trials in (all 13 for a full run; the
-    notes name the others) and the comparisons touching one of them; the CSV keeps all 13 rows."""
+    notes name the others) and the comparisons touching one of them; the CSV keeps all 13 rows. With declared
+    readings, Table I shows each alternative below its row and a section lists them all."""
+    readings = readings if readings is not None and len(readings) else None
     has = ((table["trials"] + table["aborted"] + table["errors"]) > 0).to_numpy()
+    if readings is not None:
+        has[readings["row"].to_numpy() - 1] = True
     comp = comparisons(table)
     comp = comp[has[comp["paper_row_a"] - 1] | has[comp["paper_row_b"] - 1]]
     inter = display_interaction(table)
     inter = inter[inter["row"].isin([lab for lab, h in zip(row_labels(), has, strict=True) if h])]
+    extra = [] if readings is None else [(READINGS_HEAD, display_readings(readings))]
     return [
-        ("Table I", display_table(table[has])),
+        ("Table I", display_table(table[has], readings)),
+        *extra,
         ("Paired comparisons (two-sided Fisher exact test; a = the paper's better group)",
          display_comparisons(comp)),
         (f"Interaction duration: collision -> pinch grasp (object between the digits, off the table); paper < "
@@ -192,7 +270,8 @@ def _sections(table: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
 
 
 def _align(disp: pd.DataFrame) -> str:
-    return "".join("l" if c in ("object", "method", "thumb", "row", "a vs b") else "r" for c in disp.columns)
+    left = ("object", "method", "thumb", "row", "a vs b", "reading", "role", "findings")
+    return "".join("l" if c in left else "r" for c in disp.columns)
 
 
 def _markdown(title: str, notes: str, sections, found) -> str:
@@ -224,13 +303,16 @@ def _text(title: str, notes: str, sections, found) -> str:
     return "\n".join(parts + ["", "Findings", render.render_findings(found, "table")])
 
 
-def _write(out_dir: Path, trials: pd.DataFrame, table: pd.DataFrame, md: str, tex: str, title: str, found) -> None:
+def _write(out_dir: Path, trials: pd.DataFrame, table: pd.DataFrame, md: str, tex: str, title: str, found,
+           readings: pd.DataFrame, constants: pd.DataFrame) -> None:
     from .scooping_figures import figures
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "table1.csv").write_text(render.render_csv(table), encoding="utf-8")
     (out / "comparisons.csv").write_text(render.render_csv(comparisons(table)), encoding="utf-8")
+    (out / "readings.csv").write_text(render.render_csv(readings), encoding="utf-8")
+    (out / "constants.csv").write_text(render.render_csv(constants), encoding="utf-8")
     (out / "table1.md").write_text(md + "\n", encoding="utf-8")
     (out / "table1.tex").write_text(tex + "\n", encoding="utf-8")
     (out / "findings.md").write_text(
@@ -244,8 +326,9 @@ def scooping_report(trials: pd.DataFrame, out_dir: Path | None, fmt: str = "tabl
 
     Args:
         trials: the runner's trial index.
-        out_dir: when given, also writes ``table1.csv``, ``comparisons.csv``, ``table1.md``, ``table1.tex``,
-            ``findings.md`` and the PNG figures there (created if needed).
+        out_dir: when given, also writes ``table1.csv``, ``comparisons.csv``, ``readings.csv`` (the declared
+            readings beside their paper rows), ``constants.csv`` (the model's constants by evidence),
+            ``table1.md``, ``table1.tex``, ``findings.md`` and the PNG figures there (created if needed).
         fmt: ``table`` (aligned text), ``md``, ``csv`` (Table I only, machine-readable) or ``latex``.
         run_name: name shown in the title.
 
@@ -259,12 +342,13 @@ def scooping_report(trials: pd.DataFrame, out_dir: Path | None, fmt: str = "tabl
         raise ValueError(f"unknown format {fmt!r}; expected one of {render.FORMATS}")
     d = prepare(trials)
     table = _table(d)
+    readings = readings_table(d, table)
     found = _findings(d, table)
     title, notes = _title(d, run_name), _notes(d, table)
-    sections = _sections(table)
+    sections = _sections(table, readings)
     md, tex = _markdown(title, notes, sections, found), _latex(title, notes, sections, found)
     if out_dir is not None:
-        _write(out_dir, trials, table, md, tex, title, found)
+        _write(out_dir, trials, table, md, tex, title, found, readings, model_constants(d))
     if fmt == "csv":
         return render.render_csv(table)
     return {"md": md, "latex": tex}.get(fmt) or _text(title, notes, sections, found)

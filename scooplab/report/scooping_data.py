@@ -9,6 +9,14 @@ thumb_grasp_stiffness) must equal the row's initial / final gains), else by thum
 the lowest ``digits_speed`` of the run's trials is "low", the highest "high"). Trials matching no row are
 listed apart ("not in Table I") with the reason, never dropped.
 
+Readings of a row. A row may be run in several declared readings (the fragile objects' low gains: the finger
+disarmed for the slam, ``finger_slam_disarmed``, or vel_gain lowered, ``fragile_vel_gain``; the reading is read
+from those logged parameters). The protocol says which one the findings use, per condition, in
+``fragile_reading_role``: the "primary" trials (or, for a row with one reading only, its trials) fill the paper's
+row; "alternative" trials are shown beside the same paper row (:func:`readings_table`) and never enter Table I,
+the comparisons or the findings. A row whose trials carry several readings and no declared primary is left
+empty, its trials listed apart: the report never picks a reading for itself.
+
 Counting. ``trials`` = successes + failures; ``aborted`` (the controller gave up: no collision in time) and
 ``error`` trials are counted apart and left out of the rates, as in paper B's report. A broken object is a
 failure (the outcome criterion fails it), also counted in ``broken``. Every number comes from the trial
@@ -19,6 +27,7 @@ from __future__ import annotations
 
 import functools
 import math
+import re
 from collections import Counter
 
 import numpy as np
@@ -40,9 +49,12 @@ SCOOP_GAINS = ("finger_prescoop_stiffness", "thumb_prescoop_stiffness", "finger_
                "thumb_grasp_stiffness")
 PINCH_GAINS = ("open_stiffness", "open_stiffness", "grasp_stiffness", "grasp_stiffness")
 PAPER_GAINS = ("pgain_finger_initial", "pgain_thumb_initial", "pgain_finger_final", "pgain_thumb_final")
+#: The logged parameters that name a trial's reading of its row, and the protocol's declared role of it.
+READING_PARAMS = ("finger_slam_disarmed", "fragile_vel_gain", "fragile_reading_role")
+ROLES = ("", "primary", "alternative")
 _USED = ("controller", "object", "support_wall", "digits_speed", "outcome", "collision_detected.tcp_vz",
          "collision_detected.psi_deg", "collision_detected.t", "phase.lift.t", "object_broken.t", "object_pinched.t",
-         *SCOOP_GAINS, "open_stiffness", "grasp_stiffness")
+         *SCOOP_GAINS, "open_stiffness", "grasp_stiffness", *READING_PARAMS)
 
 OBJECT_NAMES = {"domino_block": "domino block", "go_stone": "Go stone", "thin_plastic_card": "thin plastic card",
                 "cracker": "cracker", "chip": "chip", "acrylic_block": "acrylic block", "book": "book"}
@@ -53,7 +65,8 @@ _PAPER = tuple(f"paper_{c}" for c in _SIM[3:])
 _EXTRA = ("success_pct", "ci_low_pct", "ci_high_pct", "paper_success_pct", "paper_ci_low_pct",
           "paper_ci_high_pct", "aborted", "errors", "broken", "failures_after_pinch", "digits_speed",
           "interaction_n", "interaction_median_s", "interaction_max_s", "interaction_success_n",
-          "interaction_success_under_n")
+          "interaction_success_under_n", "reading", "reading_role")
+_TEXT_COLUMNS = ("reading", "reading_role")
 #: Columns of :func:`table1`, in order.
 TABLE1_COLUMNS = _SIM + _PAPER + _EXTRA
 _INT_COLUMNS = ("successes", "trials", "paper_successes", "paper_trials", "aborted", "errors", "broken",
@@ -160,8 +173,88 @@ def prepare(trials: pd.DataFrame) -> pd.DataFrame:
     d["psi_deg"] = num["collision_detected.psi_deg"]
     d["interaction_s"] = num["object_pinched.t"] - num["collision_detected.t"]
     d["digits_speed"] = pd.to_numeric(d["digits_speed"], errors="coerce").astype(float)
-    d["table_row"], d["why"] = assign_rows(d)
+    d["reading"] = [reading_of(a, v) for a, v in zip(d["finger_slam_disarmed"], d["fragile_vel_gain"], strict=True)]
+    d["reading_role"] = [_role(r) for r in d["fragile_reading_role"]]
+    rows, why = assign_rows(d)
+    d["table_row"], d["why"], d["variant_of"] = split_readings(d, rows, why)
     return d
+
+
+# ------------------------------------------------------------------------------------------------- readings
+def _truthy(v: object) -> bool:
+    if isinstance(v, str):
+        return v.strip().lower() in ("true", "1", "yes")
+    try:
+        return bool(v) and not (isinstance(v, float) and math.isnan(v))
+    except (TypeError, ValueError):
+        return False
+
+
+def reading_of(disarmed: object, fragile_vel_gain: object) -> str:
+    """A trial's reading key from its logged parameters: ``"disarmed"`` (finger_slam_disarmed),
+    ``"low_vel_gain=0.15"`` (fragile_vel_gain >= 0), both joined by ``+``, or ``""`` (neither, or a log from
+    before these parameters: the script as it runs)."""
+    parts = ["disarmed"] if _truthy(disarmed) else []
+    vg = _num(fragile_vel_gain)
+    if vg == vg and vg >= 0.0:
+        parts.append(f"low_vel_gain={vg:g}")
+    return "+".join(parts)
+
+
+def reading_text(key: str) -> str:
+    """A reading key in words, e.g. ``"finger disarmed for the slam"``."""
+    if not key:
+        return "P-gains only (vel_gain as configured)"
+    words = []
+    for part in key.split("+"):
+        if part == "disarmed":
+            words.append("finger disarmed for the slam, re-armed at the collision")
+        elif part.startswith("low_vel_gain="):
+            words.append(f"vel_gain {part.split('=', 1)[1]} before the grasp")
+        else:
+            words.append(part)
+    return " + ".join(words)
+
+
+def _role(v: object) -> str:
+    r = "" if v is None or (isinstance(v, float) and math.isnan(v)) else str(v).strip().lower()
+    return r if r in ROLES else ""
+
+
+def split_readings(d: pd.DataFrame, rows: pd.Series, why: pd.Series) -> tuple[pd.Series, pd.Series, pd.Series]:
+    """Apply the declared readings to :func:`assign_rows`' result (see the module docstring).
+
+    Returns:
+        ``(rows, why, variant_of)``: the paper row of the trials that fill it (-1 otherwise), the reason for
+        -1, and for an alternative reading's trials the paper row they are shown against (-1 otherwise).
+    """
+    rows, why = rows.copy(), why.copy()
+    variant = pd.Series(-1, index=d.index, dtype="int64")
+    labels = row_labels()
+    for r, g in d.groupby(rows, sort=True):
+        r = int(r)
+        if r < 0:
+            continue
+        alt = g.index[g["reading_role"] == "alternative"]
+        variant[alt] = r
+        rows[alt] = -1
+        rest = g[g["reading_role"] != "alternative"]
+        readings = sorted(set(rest["reading"]))
+        if len(readings) < 2:
+            continue
+        primary = sorted(set(rest.loc[rest["reading_role"] == "primary", "reading"]))
+        shown = ", ".join(f"'{reading_text(x)}'" for x in readings)
+        if len(primary) == 1:
+            other = rest.index[rest["reading"] != primary[0]]
+            rows[other] = -1
+            why[other] = (f"a reading of '{labels[r]}' other than the protocol's declared primary "
+                          f"('{reading_text(primary[0])}'), not declared alternative")
+        else:
+            rows[rest.index] = -1
+            what = "several declared primaries" if primary else "no declared primary (fragile_reading_role)"
+            why[rest.index] = (f"'{labels[r]}' has trials in several readings ({shown}) and {what}: the report "
+                               f"does not pick one")
+    return rows, why, variant
 
 
 def _same_gains(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
@@ -267,7 +360,8 @@ def _sim_row(ref_row: pd.Series, g: pd.DataFrame) -> dict[str, object]:
     row |= {"aborted": int(g["is_aborted"].sum()), "errors": int((g["is_error"] & ~g["is_aborted"]).sum()),
             "broken": int(g["broken"].sum()),
             "failures_after_pinch": int((g["valid"] & ~g["success"] & g["pinched"] & ~g["broken"]).sum()),
-            "digits_speed": _mode(g["digits_speed"])}
+            "digits_speed": _mode(g["digits_speed"]), "reading": _mode(g["reading"]),
+            "reading_role": _mode(g["reading_role"])}
     return row | (_interaction(g) if scoop else {})
 
 
@@ -304,14 +398,67 @@ def _table(d: pd.DataFrame) -> pd.DataFrame:
     for col in _INT_COLUMNS:
         out[col] = pd.to_numeric(out[col]).round().astype("Int64")
     for col in TABLE1_COLUMNS[3:]:
-        if col not in _INT_COLUMNS:
+        if col not in _INT_COLUMNS and col not in _TEXT_COLUMNS:
             out[col] = pd.to_numeric(out[col], errors="coerce").astype(float)
     return out
 
 
+#: Columns of :func:`readings_table`, in order (``row`` is the 1-based paper row).
+READINGS_COLUMNS = ("row", "label", "reading", "reading_text", "role", "used_for_findings", "successes", "trials",
+                    "success_pct", "ci_low_pct", "ci_high_pct", "broken", "aborted", "errors", "paper_successes",
+                    "paper_trials", "paper_success_pct", "versus_row", "versus_successes", "versus_trials",
+                    "versus_p")
+
+
+def readings_table(d: pd.DataFrame, table: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Every declared reading of a Table I row beside that one paper row: for each row with trials of a
+    declared role (or shown against it as an alternative), one line per reading: its sim counts with the Wilson
+    95 % interval, broken / aborted / error counts, the paper row's counts, whether the findings use it
+    (the trials filling the paper row do), and, where the paper compares the row with another one (the fragile
+    objects' high gains), that row's sim counts and the two-sided Fisher p of this reading against them.
+
+    Args:
+        d: prepared trials (:func:`prepare`).
+        table: :func:`table1` of them (computed when not given).
+    """
+    table = _table(d) if table is None else table
+    ref = scooping_table1()
+    versus = {}
+    for _, _, a, b, _, _ in _comparison_specs(ref):
+        versus.setdefault(a, b)
+    labels = row_labels()
+    declared = d[(d["reading_role"] != "") & ((d["table_row"] >= 0) | (d["variant_of"] >= 0))]
+    lines = []
+    for r in sorted(set(declared["table_row"][declared["table_row"] >= 0]) | set(declared["variant_of"][
+            declared["variant_of"] >= 0])):
+        r = int(r)
+        members = d[(d["table_row"] == r) | (d["variant_of"] == r)]
+        for (key, used), g in members.groupby(["reading", members["table_row"] == r], sort=False):
+            used = bool(used)
+            c = counts(g)
+            pct, lo, hi = _pct_ci(c.successes, c.n)
+            line = {"row": r + 1, "label": labels[r], "reading": key, "reading_text": reading_text(key),
+                    "role": _mode(g["reading_role"]) or "", "used_for_findings": used, "successes": c.successes,
+                    "trials": c.n, "success_pct": pct, "ci_low_pct": lo, "ci_high_pct": hi,
+                    "broken": int(g["broken"].sum()), "aborted": int(g["is_aborted"].sum()),
+                    "errors": int((g["is_error"] & ~g["is_aborted"]).sum()),
+                    "paper_successes": int(ref.loc[r, "successes"]), "paper_trials": int(ref.loc[r, "trials"]),
+                    "paper_success_pct": 100.0 * int(ref.loc[r, "successes"]) / int(ref.loc[r, "trials"])}
+            b = versus.get(r)
+            if b is not None:
+                vs, vn = int(table.iloc[b]["successes"]), int(table.iloc[b]["trials"])
+                line |= {"versus_row": b + 1, "versus_successes": vs, "versus_trials": vn,
+                         "versus_p": fisher_p(c.successes, c.n, vs, vn)}
+            lines.append(line)
+    out = pd.DataFrame(lines, columns=list(READINGS_COLUMNS))
+    if len(out):
+        out = out.sort_values(["row", "used_for_findings"], ascending=[True, False], kind="stable")
+    return out.reset_index(drop=True)
+
+
 def not_in_table(d: pd.DataFrame) -> list[str]:
     """One line per condition of the prepared trials in no Table I row: what it is, its counts and why."""
-    rest = d[d["table_row"] < 0]
+    rest = d[(d["table_row"] < 0) & (d["variant_of"] < 0)]  # an alternative reading is shown beside its row
     lines = []
     keys = ["controller", "object", "method", "gains", "digits_speed", "why"]
     for key, g in rest.groupby(keys, sort=True, dropna=False):
@@ -366,3 +513,96 @@ def comparisons(table: pd.DataFrame) -> pd.DataFrame:
                int(tb["paper_trials"])]
         rows.append([name, obj, la, lb, a + 1, b + 1, *sim, fisher_p(*sim), *pap, fisher_p(*pap)])
     return pd.DataFrame(rows, columns=list(COMPARISON_COLUMNS))
+
+
+# ------------------------------------------------------------------------------------------ model constants
+EVIDENCE_CLASSES = ("sourced", "assumed", "calibrated")
+_CLASS_WORD = re.compile(r"\b(sourced|assumed|calibrated)\b", re.IGNORECASE)
+_CLASS_LABEL = re.compile(r"\b(sourced|assumed|calibrated)\s*:", re.IGNORECASE)
+#: Columns of :func:`model_constants`, in order.
+CONSTANTS_COLUMNS = ("name", "owner", "status", "value", "plausible", "how")
+
+
+def doc_status(doc: str, evidence: str = "") -> tuple[str, str]:
+    """(status, how it was read) of one declared parameter: its ``evidence`` when set; else the status word its
+    doc opens with; else the one ``Sourced:`` / ``Assumed:`` / ``Calibrated:`` label it carries; else the one
+    status word it uses. ``("", ...)`` when the doc says none of them, or several without a label to choose."""
+    if evidence in EVIDENCE_CLASSES:
+        return evidence, "declared"
+    text = (doc or "").strip()
+    first = _CLASS_WORD.match(text)
+    if first:
+        return first.group(1).lower(), "doc opens with it"
+    labels = {m.lower() for m in _CLASS_LABEL.findall(text)}
+    if len(labels) == 1:
+        return labels.pop(), "doc label"
+    words = {m.lower() for m in _CLASS_WORD.findall(text)}
+    if len(words) == 1 and not labels:
+        return next(iter(words)), "doc word"
+    return "", "several status words, none decisive" if words else "doc says neither"
+
+
+def _value_text(d: pd.DataFrame, name: str) -> str:
+    if name not in d.columns:
+        return "(not in the logs)"
+    values = d[name].dropna().unique()
+    if len(values) != 1:
+        return "varies" if len(values) else "(not in the logs)"
+    v = values[0]
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def _declared(d: pd.DataFrame) -> list[tuple[str, str, object]]:
+    """(name, owner, Param) of the model's declarations: the parameters of the trials' scenes (the plant; the
+    controllers' parameters are the authors' settings). A name the installed code no longer declares is
+    skipped."""
+    from scooplab import sim
+
+    out: dict[str, tuple[str, str, object]] = {}
+    for scene in sorted({str(x) for x in d.get("scene", pd.Series(dtype=object)).dropna()}):
+        if scene in sim.SCENES:
+            for name, p in sim.scene_params(scene).items():
+                out.setdefault(name, (name, scene, p))
+    return sorted(out.values())
+
+
+def model_constants(d: pd.DataFrame) -> pd.DataFrame:
+    """The model's declared parameters by evidence: :data:`CONSTANTS_COLUMNS`, one row per parameter of the
+    trials' scenes (``owner``), ``status`` "sourced", "assumed", "calibrated" or "" (:func:`doc_status`;
+    an assumed constant the run's logged [calibration] fitted is "calibrated"), ``value`` as the trials logged
+    it ("varies" when they differ, "(not in the logs)" for a log from before it existed), ``plausible`` an
+    assumed constant's declared range.
+
+    The values come from the logs; the status from the declarations of the installed scooplab (a trial's log
+    records the parameters' values, not their docs)."""
+    from .calibration import run_calibration
+
+    fitted = (run_calibration(d)[0] or {}).get("values") or {}
+    rows = []
+    for name, owner, p in _declared(d):
+        status, how = doc_status(getattr(p, "doc", ""), getattr(p, "evidence", ""))
+        if name in fitted and status in ("assumed", "calibrated"):
+            status, how = "calibrated", "fitted by the run's [calibration]"
+        plaus = getattr(p, "plausible", None)
+        rows.append({"name": name, "owner": owner, "status": status, "value": _value_text(d, name),
+                     "plausible": f"{plaus[0]:g}-{plaus[1]:g}" if plaus and status != "sourced" else "",
+                     "how": how})
+    return pd.DataFrame(rows, columns=list(CONSTANTS_COLUMNS))
+
+
+def constants_line(d: pd.DataFrame) -> str:
+    """One paragraph for the notes: the model's sourced, assumed and calibrated constants with the values the
+    trials used (ranges for the assumed and calibrated), and how many declared parameters say neither."""
+    table = model_constants(d)
+    if not len(table):
+        return ""
+    parts = []
+    for cls in EVIDENCE_CLASSES:
+        sel = table[table["status"] == cls]
+        items = [f"{r.name} {r.value}" + (f" (plausible {r.plausible})" if r.plausible else "")
+                 for r in sel.itertuples()]
+        parts.append(f"{cls} {len(sel)}" + (f": {', '.join(items)}" if items else ""))
+    rest = int((table["status"] == "").sum())
+    return (f"Model constants by evidence (the scene's declarations; each doc gives its source; values as "
+            f"logged): {'; '.join(parts)}; {rest} other scene parameters say neither (settings, or not yet "
+            f"reviewed).")

@@ -18,6 +18,8 @@ from .scooping_data import (
     comparisons,
     fisher_p,
     prepare,
+    reading_text,
+    row_labels,
 )
 from .stats import format_p, wilson_interval
 from .tactile_findings import Finding
@@ -109,6 +111,30 @@ def _breaks(table: pd.DataFrame, c: pd.Series) -> str:
     return f"; objects broken: {a['broken']} of {a['trials']} at low gains, {b['broken']} of {b['trials']} at high"
 
 
+def _reading_used(d: pd.DataFrame, row: int) -> tuple[str, str]:
+    """(for the claim: which reading of paper row ``row`` (0-based) fills it, and on what authority; for the
+    numbers: the readings shown beside it and not used, or why the row is empty)."""
+    used = d[d["table_row"] == row]
+    alt = d[d["variant_of"] == row]
+    refused = d[(d["table_row"] < 0) & (d["variant_of"] < 0) & d["why"].str.contains(row_labels()[row], regex=False)]
+    if len(used):
+        key = used["reading"].mode().iloc[0]
+        roles = set(used["reading_role"])
+        whose = "the protocol's declared primary" if "primary" in roles else "the run's only reading"
+        head = f" (low gains read as: {reading_text(key)}; {whose})"
+    elif len(refused):
+        head = " (no reading used: several, none declared primary)"
+    else:
+        head = ""
+    tail = ""
+    if len(alt):
+        names = ", ".join(f"'{reading_text(k)}'" for k in dict.fromkeys(alt["reading"]))
+        tail = f"; not used for this finding: the alternative reading {names} (readings table)"
+    if len(refused):
+        tail += f"; {len(refused)} trials left out: {refused['why'].iloc[0]}"
+    return head, tail
+
+
 def findings(trials: pd.DataFrame, table: pd.DataFrame | None = None) -> list[Finding]:
     """Check paper A's claims (Sec. IV-B) on a run.
 
@@ -118,8 +144,10 @@ def findings(trials: pd.DataFrame, table: pd.DataFrame | None = None) -> list[Fi
 
     Returns:
         In order: scoop vs direct pinch for the domino block, Go stone and thin plastic card; low vs high
-        gains for the cracker and the chip (breaks counted); high vs low thumb speed (acrylic block); the book
-        on a wall; the interaction duration. ``reproduced`` is None ("not testable") for too few trials.
+        gains for the cracker and the chip (breaks counted; the low-gain row's reading is the protocol's declared
+        primary, named in the claim, and an alternative reading is named but never used); high vs low thumb
+        speed (acrylic block); the book on a wall; the interaction duration. ``reproduced`` is None ("not
+        testable") for too few trials.
     """
     d = prepare(trials)
     return _findings(d, _table(d) if table is None else table)
@@ -136,8 +164,9 @@ def _findings(d: pd.DataFrame, table: pd.DataFrame) -> list[Finding]:
                                    by[("scoop vs direct pinch", obj)]))
     for obj in ("cracker", "chip"):
         c = by[("low vs high gains", obj)]
-        found.append(_pair_finding(f"A fragile {obj} is scooped without damage by lowering the gains", c,
-                                   _breaks(table, c)))
+        head, tail = _reading_used(d, int(c["paper_row_a"]) - 1)
+        found.append(_pair_finding(f"A fragile {obj} is scooped without damage by lowering the gains{head}", c,
+                                   _breaks(table, c) + tail))
     found.append(_pair_finding("A high thumb speed beats a low one: acrylic block",
                                by[("high vs low thumb speed", "acrylic_block")]))
     found.append(_f_book(table, int(np.flatnonzero(table["method"] == "scoop_wall")[0])))
