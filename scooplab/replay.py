@@ -63,6 +63,13 @@ def replay_controller(log: TrialLog, overrides: dict | None = None, atol: float 
     if cmd is None or len(cmd) == 0:  # an error trial may have none (it failed before its first tick)
         return Verdict("controller", meta["outcome"] == "error", "no commands logged")
     ctrl = controllers.make(meta["controller"], {**meta["params"], **(overrides or {})})
+    fields = tuple(ctrl.COMMAND_FIELDS)
+    if tuple(cmd.fields) != fields:
+        extra = [f for f in fields if f not in cmd.fields]
+        missing = [f for f in cmd.fields if f not in fields]
+        return Verdict("controller", False, "the log's command fields are not this controller's (a log from "
+                       f"another version): this version adds {', '.join(extra) or 'none'}, drops "
+                       f"{', '.join(missing) or 'none'}")
     out = np.empty_like(cmd.values)
     phases = []
     for i, obs in enumerate(_rows(log, "obs")[: len(cmd)]):

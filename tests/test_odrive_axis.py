@@ -365,3 +365,21 @@ def test_encoder_pll_tracks_and_snaps_to_zero():
     assert pos == pytest.approx(x, abs=3.0 / 16384)
     with pytest.raises(ValueError, match="UNSTABLE_GAIN"):
         EncoderPLL(DT, bandwidth=1000.0, control_rate_hz=1000.0)  # dt * 2 bw = 2 >= 1
+
+
+def test_an_idle_axis_gives_no_torque_and_no_overspeed_then_rearms_where_it_is():
+    """requested_state IDLE (the driver's disarm): PWM off, so no torque, no back-EMF braking, no overspeed fault;
+    back to closed loop it holds where the axis then is (the authors' fragile option re-arms at the collision)."""
+    cfg = AxisConfig(phase_resistance_ohm=15.0, motor_torque_constant=0.318)
+    ax = AxisController(cfg, 1e-3)
+    ax.reset(0.0)
+    ax.set_input_pos(0.0)
+    ax.update(0.0, 0.0)
+    assert ax.shaft_torque(3.0) != 0.0  # armed at rest with a speed: back-EMF braking
+    ax.set_idle(True, 0.0)
+    assert ax.update(0.05, 3.0) == 0.0 and ax.error == 0  # past 2.4 turn/s: no fault while idle
+    assert ax.shaft_torque(3.0) == 0.0
+    ax.set_idle(False, 0.25)
+    assert ax.pos_setpoint == 0.25 and ax.error == 0
+    ax.set_input_pos(0.25)
+    assert ax.update(0.25, 0.0) == pytest.approx(0.0, abs=1e-12)

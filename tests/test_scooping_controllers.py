@@ -423,6 +423,7 @@ def _drive(ctrl, n: int, collide_at: int, sag_turns_s: float = 0.05):
         trace.append((obs, cmd))
         for a in AXES:
             limp = a in FINGER and cmd[f"{a}.pos_gain"] == 0.0 and cmd[f"{a}.vel_gain"] == 0.0
+            assert cmd[f"{a}.armed"] == (0.0 if limp else 1.0)  # disarmed = requested_state IDLE
             pos[a] = pos[a] + sag_turns_s * DT if limp else cmd[f"{a}.input_pos"]
         vz += max(-cmd["arm.acc"] * DT, min(cmd["arm.acc"] * DT, cmd["arm.vz"] - vz))
         z += vz * DT

@@ -66,6 +66,7 @@ AXIS_COMMANDS = (
     Field("pos_gain", "(turn/s)/turn", "stiffness (controller.config.pos_gain)"),
     Field("vel_gain", "Nm/(turn/s)", "velocity gain (controller.config.vel_gain)"),
     Field("bandwidth", "1/s", "input filter bandwidth (controller.config.input_filter_bandwidth)"),
+    Field("armed", "1", "axis state (requested_state): 1 closed loop control, 0 idle (disarmed)"),
 )
 ARM_COMMANDS = (
     *(Field(f"arm.v{a}", "m/s", f"arm TCP velocity {a}, base frame (speedL)") for a in "xyz"),
@@ -375,6 +376,7 @@ class SlamSequence(Controller):
             out[f"{a}.pos_gain"] = float(gains[a])
             out[f"{a}.vel_gain"] = float(vel_gain)
             out[f"{a}.bandwidth"] = float(bandwidth)
+            out[f"{a}.armed"] = 1.0
         return out
 
     def _enter(self, code: ScoopPhase, t: float, **detail: Any) -> None:
@@ -532,6 +534,7 @@ class Scooping(SlamSequence):
                 cmd[f"{a}.input_pos"] = float(obs[f"{a}.pos"])
                 cmd[f"{a}.pos_gain"] = 0.0
                 cmd[f"{a}.vel_gain"] = 0.0
+                cmd[f"{a}.armed"] = 0.0
         return cmd
 
     def _watched_a2(self, obs: dict[str, float]) -> float:

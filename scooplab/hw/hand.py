@@ -29,6 +29,7 @@ class RigHand:
         self._axis = {name: boards[side].axes[i] for side, names in BOARD_AXES.items()
                       for i, name in enumerate(names)}
         self._sent: dict[str, tuple[float, float, float]] = {}  # axis -> (pos_gain, vel_gain, bandwidth) written
+        self._armed_state: dict[str, bool] = {}  # axis -> in closed loop (True) or idle (the command's armed)
         self.armed = False
 
     @classmethod
@@ -91,6 +92,7 @@ class RigHand:
             ax.set_input_filter_bandwidth(cmd[f"{name}.bandwidth"])
             ax.set_input_pos(self.cfg.from_reference(name, here[name][0]))
             self._sent[name] = (cmd[f"{name}.pos_gain"], cmd[f"{name}.vel_gain"], cmd[f"{name}.bandwidth"])
+            self._armed_state[name] = True
         # each watchdog is enabled just before its axis enters closed loop, not during the configuration of the
         # others: that took 4 axes x 6 verified writes, and on a loaded machine outlasted the timeout in IDLE
         for i, name in enumerate(AXES):
@@ -112,6 +114,15 @@ class RigHand:
             if sent is None or gains[2] != sent[2]:
                 ax.set_input_filter_bandwidth(gains[2])
             self._sent[name] = gains
+            armed = cmd.get(f"{name}.armed", 1.0) >= 0.5
+            if armed != self._armed_state.get(name, True):
+                # the driver's disarm() / arm(): idle, or back into closed loop from where the axis is (the
+                # controller's set point follows the axis while it is idle)
+                if armed:
+                    ax.clear_errors()
+                ax.set_input_pos(self.cfg.from_reference(name, cmd[f"{name}.input_pos"]))
+                ax.request_state(E.AXIS_STATE_CLOSED_LOOP_CONTROL if armed else E.AXIS_STATE_IDLE)
+                self._armed_state[name] = armed
             ax.set_input_pos(self.cfg.from_reference(name, cmd[f"{name}.input_pos"]))
 
     def disarmables(self) -> list[Any]:

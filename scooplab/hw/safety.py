@@ -43,6 +43,9 @@ def check_command(limits: Limits, cmd: dict[str, float]) -> None:
         if not 0.0 < bw <= limits.bandwidth_max:
             raise SafetyError(f"axis {a}: refusing input_filter_bandwidth {bw:g}: the rig allows "
                               f"(0, {limits.bandwidth_max:g}]")
+        if cmd.get(f"{a}.armed", 1.0) not in (0.0, 1.0):
+            raise SafetyError(f"axis {a}: refusing armed = {cmd.get(f'{a}.armed')!r}: expected 1 (closed loop) or 0 "
+                              "(idle)")
         theta = float(ddh.theta_from_turns(pos, a))
         lo, hi = limits.theta_deg
         if not lo <= theta <= hi:

@@ -265,6 +265,7 @@ class AxisController:
         self.input_vel = 0.0
         self.input_torque = 0.0
         self.error = CONTROLLER_ERROR_NONE
+        self.idle = False
         self.reset(0.0)
 
     # --- lifecycle -----------------------------------------------------------------------------------------
@@ -283,6 +284,15 @@ class AxisController:
         self._torque_output = 0.0
         self.limited = False
         self.error = CONTROLLER_ERROR_NONE
+
+    def set_idle(self, idle: bool, pos_estimate: float) -> None:
+        """``requested_state``: True = AXIS_STATE_IDLE (the PWM off, windings open: no torque, no back-EMF
+        braking below the bus voltage, no overspeed check), False = AXIS_STATE_CLOSED_LOOP_CONTROL, entered as the
+        board does, from where the axis is (:meth:`reset`, errors cleared: the driver's ``arm()`` clears them)."""
+        idle = bool(idle)
+        if self.idle and not idle:
+            self.reset(pos_estimate)
+        self.idle = idle
 
     # --- commands (what the driver writes) -------------------------------------------------------------------
     def set_input_pos(self, turns: float) -> None:
@@ -371,7 +381,7 @@ class AxisController:
             vel_estimate: encoder velocity estimate, turns/s.
         """
         cfg = self.config
-        if self.error:
+        if self.error or self.idle:
             self._torque_output = 0.0
             return 0.0
         if cfg.input_filter_bandwidth != self._filter_bw_cached:
@@ -447,6 +457,8 @@ class AxisController:
         The identity unless ``config.phase_resistance_ohm`` is set and the motor is a gimbal motor, in which
         case :func:`gimbal_shaft_torque` with ``config.motor_torque_constant`` (default the board's Kt).
         """
+        if (self.idle or self.error) and torque_cmd is None:
+            return 0.0  # idle (requested, or after an error): the PWM is off, the windings open
         cmd = self._torque_output if torque_cmd is None else float(torque_cmd)
         cfg = self.config
         if cfg.phase_resistance_ohm is None or cfg.motor_type != "GIMBAL":

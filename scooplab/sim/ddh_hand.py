@@ -454,8 +454,14 @@ class DDHHand:
         return err, pts
 
     # -- commands -----------------------------------------------------------------------------------------
-    def command_axis(self, axis: str, input_pos: float, pos_gain: float, vel_gain: float, bandwidth: float):
+    def command_axis(self, axis: str, input_pos: float, pos_gain: float, vel_gain: float, bandwidth: float,
+                     armed: bool = True):
+        """One axis's ODrive writes: set point (turns), gains, filter bandwidth, and its state (armed: closed loop,
+        else idle)."""
         ax = self.axes[axis]
+        if ax.idle == armed:
+            est = self.encoders[axis].pos_estimate if self.encoders is not None else self.motor_turns()[0][axis]
+            ax.set_idle(not armed, est)
         ax.set_input_pos(input_pos)
         ax.set_gains(pos_gain=pos_gain, vel_gain=vel_gain)
         if bandwidth != ax.config.input_filter_bandwidth:
