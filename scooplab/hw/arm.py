@@ -51,16 +51,25 @@ class SimulatedArm:
     """A speedL arm on a clock: the TCP starts at `x0` (m, base frame) at rest.
 
     `clock` returns seconds (default time.monotonic); each call integrates the profile up to now in steps of
-    at most `dt_s`, so the motion does not depend on how often it is polled.
+    at most `dt_s`, so the motion does not depend on how often it is polled. `latency_s` and `reverse_acc`
+    go to the profile (`SpeedlProfile`: command latency, s; the acceleration while the TCP still moves
+    against a new command, m/s^2); the defaults (0, None) are the ideal speedl. Give the simulated
+    carriage's values so the emulated rig moves as the simulation does.
     """
 
     def __init__(self, x0=(0.0, 0.0, 0.0), v_max: float = UR10_SPEED_MAX_M_S, a_max: float = UR10_ACC_MAX_M_S2,
-                 clock: Callable[[], float] = time.monotonic, dt_s: float = 0.002):
+                 clock: Callable[[], float] = time.monotonic, dt_s: float = 0.002, *, latency_s: float = 0.0,
+                 reverse_acc: float | None = None):
         self.v_max, self.a_max = float(v_max), float(a_max)
-        self.profile = SpeedlProfile(v_max, a_max, x0)
+        self.latency_s, self.reverse_acc = latency_s, reverse_acc
+        self.profile = self.new_profile(x0)
         self._clock, self._dt = clock, float(dt_s)
         self._t = clock()
         self.kicks = 0
+
+    def new_profile(self, x0=(0.0, 0.0, 0.0)) -> SpeedlProfile:
+        """A fresh profile at rest at `x0` with this arm's limits, latency and reversal acceleration."""
+        return SpeedlProfile(self.v_max, self.a_max, x0, latency_s=self.latency_s, reverse_acc=self.reverse_acc)
 
     def _advance(self) -> None:
         now = self._clock()
