@@ -31,6 +31,7 @@ def _hold_cmd(obs, pos_gain=30.0, bandwidth=100.0, vz=0.0, acc=5.0, offset=0.0):
         cmd[f"{a}.pos_gain"] = pos_gain
         cmd[f"{a}.vel_gain"] = 1.0
         cmd[f"{a}.bandwidth"] = bandwidth
+        cmd[f"{a}.armed"] = 1.0
     cmd["arm.vz"], cmd["arm.acc"] = vz, acc
     return cmd
 
@@ -112,22 +113,33 @@ def test_hand_holds_and_follows_steps(plant):
 
 
 def test_carriage_speedl_profile(plant):
+    """The carriage answers a speedl after the UR10's measured latency, at the commanded acceleration, except a
+    reversal, which runs at the measured reversal acceleration when that is higher (tests/test_arm_response.py)."""
     obs0 = plant.reset({"start_height_m": 0.3}, np.random.default_rng(0))
     z0 = obs0["tcp.z"]
-    # speedl([0, 0, -0.4], 0.4): ramp at 0.4 m/s^2 for 1 s, then cruise
+    lat, rev = plant.params["arm_latency_s"], plant.params["arm_reverse_acc_m_s2"]
+    assert 0.02 < lat < 0.1 and rev > 8.0
+    # speedl([0, 0, -0.4], 0.4): after the latency a ramp at 0.4 m/s^2
     down = _run(plant, _hold_cmd(obs0, vz=-0.4, acc=0.4), 0.5)
     obs, _ = down[-1]
-    assert obs["tcp.vz"] == pytest.approx(-0.2, abs=2e-3)
-    assert obs["tcp.z"] - z0 == pytest.approx(-0.5 * 0.4 * 0.5**2, abs=1e-3)
+    assert obs["tcp.vz"] == pytest.approx(-0.4 * (0.5 - lat), abs=2e-3)
+    assert obs["tcp.z"] - z0 == pytest.approx(-0.5 * 0.4 * (0.5 - lat) ** 2, abs=1e-3)
     assert abs(obs["tcp.vx"]) < 1e-3 and abs(obs["tcp.vy"]) < 1e-3
-    # reverse at 8 m/s^2 toward +0.3 m/s: 0.0625 s to get there, then cruise
-    up = _run(plant, _hold_cmd(obs, vz=0.3, acc=8.0), 0.1)
+    # reverse toward +0.3 m/s, commanded 8 m/s^2: the speed holds for the latency, then ramps at max(8, rev)
+    v0 = obs["tcp.vz"]
+    up = _run(plant, _hold_cmd(obs, vz=0.3, acc=8.0), 0.2)
     vz = [o["tcp.vz"] for o, _ in up]
-    assert vz[9] == pytest.approx(-0.2 + 8.0 * 0.02, abs=5e-3)
+    k_lat = int(lat / SPEC.control_timestep_s)
+    assert vz[k_lat - 2] == pytest.approx(v0 - 0.4 * (k_lat - 1) * SPEC.control_timestep_s, abs=2e-3)
+    k = k_lat + 5
+    assert vz[k] == pytest.approx(v0 + max(8.0, rev) * ((k + 1) * SPEC.control_timestep_s - lat), abs=0.02)
     assert vz[-1] == pytest.approx(0.3, abs=2e-3)
     assert max(vz) < 0.31
     # speed and acceleration are clamped to the arm's limits
     plant.hand.speedl((0.0, 0.0, -5.0), 1000.0)
+    plant.hand.step()
+    for _ in range(int(lat / SPEC.timestep_s) + 2):
+        plant.hand.step()
     assert plant.hand.profile.v_cmd[2] == pytest.approx(-plant.params["arm_speed_max_m_s"])
     assert plant.hand.profile.a_cmd == plant.params["arm_acc_max_m_s2"]
 

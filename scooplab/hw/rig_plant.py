@@ -43,6 +43,7 @@ from scooplab.hw.emulated_world import world_params
 from scooplab.hw.safety import Interlock, StopRecord, check_command, emergency_stop
 from scooplab.log.units import Field, Fields
 from scooplab.params import Param
+from scooplab.sim.ddh_hand import HAND_PARAMS
 from scooplab.sim.ddh_scoop import OBS_FIELDS, SHARED_DEFAULTS
 
 AXES = ("L0", "L1", "R0", "R1")
@@ -140,7 +141,8 @@ class RigPlant:
                              timeout_s=cfg.arm_timeout_s)
         else:
             self.arm = SimulatedArm((0.0, 0.0, P["start_tcp_z_m"]), v_max=cfg.limits.arm_speed_max_m_s,
-                                    a_max=cfg.limits.arm_acc_max_m_s2)
+                                    a_max=cfg.limits.arm_acc_max_m_s2, latency_s=HAND_PARAMS["arm_latency_s"].default,
+                                    reverse_acc=HAND_PARAMS["arm_reverse_acc_m_s2"].default or None)
 
     def _start_emulator(self, world: bool) -> list[str]:
         """`scooplab hw emulate --boards 2 [--world]` in its own process (its own interpreter: no GIL shared with
@@ -198,7 +200,7 @@ class RigPlant:
         if self.world is not None:  # a fresh scene for this trial; the boards' estimators follow (emulator side)
             self._guard(self._reset_world, params)
         if isinstance(self.arm, SimulatedArm):  # the simulated arm starts each trial at rest at its start pose
-            self.arm.profile = type(self.arm.profile)(self.arm.v_max, self.arm.a_max, (0.0, 0.0, P["start_tcp_z_m"]))
+            self.arm.profile = self.arm.new_profile((0.0, 0.0, P["start_tcp_z_m"]))
         self._armed = False
         self._speedl: tuple | None = None
         self._t0 = time.monotonic()

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from scooplab.params import Param
 from scooplab.robots import ddh
 from scooplab.robots import ddh_inertia as I
+from scooplab.robots import speedl as S
 from scooplab.robots.encoder_pll import EncoderPLL
 from scooplab.robots.odrive_axis import AxisConfig, AxisController
 from scooplab.robots.speedl import SpeedlProfile
@@ -111,6 +112,17 @@ HAND_PARAMS: dict[str, Param] = {
                                lo=0.01, hi=3.0),
     "arm_acc_max_m_s2": Param(25.0, "TCP acceleration limit of the carriage, m/s^2 (above the configs' largest "
                               "reversal, 0.47^2 / (2 x 0.01) = 11 m/s^2)", lo=0.1, hi=100.0),
+    "arm_latency_s": Param(S.UR10_LATENCY_S, "time from a speedl (or stopl) to the TCP starting to follow it, s. "
+                           "Sourced: the authors' plot of the UR10's measured z speed around a collision "
+                           "(JS-RML/high_speed_scooping media/plot_light/spd.png, digitized by "
+                           "bench/arm_plot_digitize.py: slam speed kept to the +32 ms sample, 20-35 ms). Their "
+                           "older raw logs of the same config (data.json, Jan. 2022) show ~65 ms; see "
+                           "results/paper_a/arm_response.md", lo=0.0, hi=0.5, evidence="sourced"),
+    "arm_reverse_acc_m_s2": Param(S.UR10_REVERSE_ACC_M_S2, "acceleration of a speedl that reverses the TCP's motion "
+                                  "(the post-collision lift), m/s^2, used when above the commanded one; 0 = the "
+                                  "commanded. Sourced: the same plot, one 10.9 m/s^2 ramp (8.6-14.5) where the "
+                                  "script commanded v^2 / (2 slow_dist) = 4 m/s^2 (the January logs ran at the "
+                                  "commanded rate)", lo=0.0, hi=100.0, evidence="sourced"),
 }
 
 
@@ -242,7 +254,8 @@ class DDHHand:
         self.fingers = {s: Finger(s, geo=_digit_geometry(s)) for s in SIDES}
         self._build(P, thetas_deg)
         # speedl profile state (world frame)
-        self.profile = SpeedlProfile(P["arm_speed_max_m_s"], P["arm_acc_max_m_s2"])  # offsets from origin0
+        self.profile = SpeedlProfile(P["arm_speed_max_m_s"], P["arm_acc_max_m_s2"],  # offsets from origin0
+                                     latency_s=P["arm_latency_s"], reverse_acc=P["arm_reverse_acc_m_s2"] or None)
         self.carriage_force = [P["carriage_force_n"]] * 3
         cfg = AxisConfig(phase_resistance_ohm=P["motor_phase_resistance_ohm"],
                          motor_torque_constant=P["motor_torque_constant_nm_a"],
