@@ -3,7 +3,8 @@
 The plant speaks the rig's language (DESIGN "Controllers speak the rig's language"): per motor axis an ODrive
 position controller (``AxisController``, the 0.5 cascade with its input filter, run at the physics rate in
 TORQUE_CONTROL), and a carriage with UR speedl semantics. Hand, carriage and axes: ``scooplab.sim.ddh_hand``;
-objects and table: ``scooplab.sim.scoop_objects``.
+objects and table: ``scooplab.sim.scoop_objects`` (rigid primitives, the card as three segments on two bending
+hinges whose springs the object applies before each physics step: `SceneObject.step`).
 
 Scene (world: table top z = 0, x along the scooping direction, y along the motor shafts): the hand is tilted
 by ``gripper_tilt_deg`` so the controllers' support-surface line (``prescoop_points``) is the table; the
@@ -20,7 +21,8 @@ Channels (each field's unit and label are declared once, in `OBS_FIELDS`, `TRUTH
 * Command (`scooplab.controllers.scooping.COMMAND_FIELDS`): per axis the ODrive set point and gains
   (input_pos, pos_gain, vel_gain, input_filter_bandwidth), the arm's speedl velocity and acceleration, and the
   phase (logged only).
-* Ground truth (`TRUTH_FIELDS`): the object's pose and velocity; obj_table / obj_finger / obj_thumb (touching
+* Ground truth (`TRUTH_FIELDS`): the object's pose and velocity (its base's centre of mass: the Go stone's
+  lies 0.28 mm below its mid-height, the card's is its centre segment's); obj_table / obj_finger / obj_thumb (touching
   the table, the finger L, the thumb R), obj_between (the object's centre inside the quadrilateral distal
   joint L - tip L - tip R - distal joint R, in the hand's plane; a fingertip pinch holds it at the tips,
   outside), obj_pinched (touching both digits and not the table), obj_force (the digits' total normal force on
@@ -73,6 +75,13 @@ PARAMS: dict[str, Param] = {
     "support_wall": Param("none", "a vertical wall on the table: 'none', or 'far': touching the object's far end "
                           "(beyond the finger), as the book of paper A's Table I leans on one",
                           choices=("none", "far")),
+    "card_modulus_gpa": Param(3.0, "Young's modulus of the plastic card's PVC, GPa: the stiffness of its two "
+                              "bending hinges (scoop_objects.HingedCard). Assumed: no card datasheet was found; "
+                              "rigid PVC bends at 2.5 GPa (PVC pipe datasheets: flexural 360 kpsi, ASTM D790) to "
+                              "3.5 GPa (uPVC property tables), and tables give its tensile modulus as 2.4-4.1 GPa "
+                              "(the plausible range); 3.0 the middle. ISO/IEC 7810's 13-35 mm bending band would "
+                              "pin it with the ISO/IEC 10373-1 rig's geometry, not in our sources", lo=0.5, hi=10.0,
+                              evidence="assumed", plausible=(2.4, 4.1)),
     "break_window_s": Param(0.003, "window of the mean digit normal force that breaks a fragile object, s "
                             "(DESIGN: 2-5 ms; per-step peaks scale with 1/dt)", lo=0.0005, hi=0.05),
     **HAND_PARAMS,
@@ -167,8 +176,10 @@ class DDHScoopPlant(SimPlant):
         fg = P["finger_prescoop_position"] * length
         x_obj = x_f - (fg - length / 2) if P["object_placement"] == "scoop" else d * math.cos(tilt)
         x_obj += P["object_dx_m"]
-        self.obj = O.build_object(p, self.spec, (x_obj, 0.0, self.spec.size[2] / 2),
-                                  yaw=math.radians(P["object_yaw_deg"]))
+        self.object = O.make_object(p, self.spec, (x_obj, 0.0, self.spec.size[2] / 2),
+                                    yaw=math.radians(P["object_yaw_deg"]), timestep_s=self.physics.timestep_s,
+                                    modulus_pa=P["card_modulus_gpa"] * 1e9)
+        self.obj = self.object.body  # contacts by body id count every link of a hinged card
         self.wall = (O.build_wall(p, x_obj + length / 2 * math.cos(math.radians(P["object_yaw_deg"])))
                      if P["support_wall"] == "far" else -1)
         self._fragile = math.isfinite(self.spec.break_force_n)
@@ -205,6 +216,7 @@ class DDHScoopPlant(SimPlant):
         """One physics step: the carriage, the four axes (or the given shaft torques, Nm, AXIS_ORDER: an emulated
         board's, see DDHHand.step), the physics, the fragile object's force window. `t` is not advanced."""
         self.hand.step(shaft_torques)
+        self.object.step()  # the card's hinge springs; nothing for a rigid object
         self._p.stepSimulation()
         if self._fragile:
             self._window_force()
@@ -277,12 +289,8 @@ class DDHScoopPlant(SimPlant):
 
     # -- drawing -----------------------------------------------------------------------------------
     def bodies(self) -> list[Body]:
-        s = self.spec
-        if s.shape == "lens":
-            obj = Body("object", "cylinder", (s.size[0] / 2, s.size[2]), (0.1, 0.1, 0.1, 1.0))
-        else:
-            obj = Body("object", "box", tuple(s.size), (0.9, 0.85, 0.7, 1.0))
-        out = [Body("table", "box", tuple(2 * v for v in O.TABLE_HALF), (0.5, 0.45, 0.4, 1.0)), obj]
+        out = [Body("table", "box", tuple(2 * v for v in O.TABLE_HALF), (0.5, 0.45, 0.4, 1.0)),
+               *self.object.bodies()]
         if self.wall >= 0:
             out.append(Body("wall", "box", tuple(2 * v for v in O.WALL_HALF), (0.6, 0.6, 0.65, 1.0)))
         return out + self.hand.bodies()
@@ -290,8 +298,7 @@ class DDHScoopPlant(SimPlant):
     def poses(self) -> list[float]:
         p = self._p
         out = [0.0, 0.0, -O.TABLE_HALF[2], 0.0, 0.0, 0.0, 1.0]
-        pos, orn = p.getBasePositionAndOrientation(self.obj)
-        out += list(pos) + list(orn)
+        out += self.object.poses()
         if self.wall >= 0:
             pos, orn = p.getBasePositionAndOrientation(self.wall)
             out += list(pos) + list(orn)
