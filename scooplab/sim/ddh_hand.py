@@ -61,11 +61,15 @@ HAND_PARAMS: dict[str, Param] = {
                                         "0.53-1.06 shaft Nm per commanded Nm; stall torque at the 10 V gimbal "
                                         "limit 0.318 x 10 / R = 0.21-0.42 Nm", lo=0.1, hi=100.0,
                                         evidence="assumed", plausible=(7.5, 15.0)),
-    "vel_integrator_gain": Param(0.0, "ODrive vel_integrator_gain of every axis, Nm/turn: 0, paper A Sec. IV-A "
-                                 "'we implement the stiffness control ... as proportional-derivative (PD) motion "
-                                 "control'. The authors' saved board file has 0.3333 (firmware default) and no "
-                                 "script changes it; see results/paper_a/integrator.md for the re-test with "
-                                 "the sourced motor and masses", lo=0.0, hi=100.0),
+    "vel_integrator_gain": Param(0.3333, "ODrive vel_integrator_gain of every axis, Nm/turn. Sourced: the authors' "
+                                 "saved board file (HKUST-RML/ddh_driver odrive_config/GB54-2.json, the firmware "
+                                 "default), which no script changes (the driver's arm() sets pos_gain and vel_gain "
+                                 "only): what the boards ran, as far as any file records. Paper A calls the "
+                                 "stiffness control PD, which pos_gain and vel_gain are. Until the sourced motor and "
+                                 "masses it was 0 here: with the old 0.1 Nm/A and 25 g digits the integrator wound "
+                                 "up against gravity and a digit crept 0.5 deg/s into the 0.3 deg collision check "
+                                 "mid-air; re-tested with the sourced constants, no trial detected a false "
+                                 "collision (results/paper_a/integrator.md)", lo=0.0, hi=100.0, evidence="sourced"),
     # -- the digits (printed PLA; JS-RML/ddh_hardware STL, scooplab.robots.ddh_inertia) ---------------------------
     "digit_mass_kg": Param(I.DIGIT.mass_kg, "printed mass of each digit body (distal tip link + fingertip blade), "
                            "kg. Sourced: the authors' STL at PLA 1.24 g/cm^3, nominal print (3 perimeters, 30 % "
