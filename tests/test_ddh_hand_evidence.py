@@ -99,7 +99,9 @@ def test_blade_leading_edge_rides_tip_face_cos_psi_above_the_table(tilt):
         assert lowest == pytest.approx(h - t * math.cos(math.radians(psi)), abs=1e-5)
         assert st[4][2] == pytest.approx(h, abs=1e-6)  # the blade link's frame is the tip
         # the same blade on the finger (L), 20 mm wide
-        assert len(hand.fingers["L"].blade) == 2
+        assert len(hand.fingers["L"].blade) == 3
+        # PyBullet keeps only the first 16 shapes of a compound: every blade link stays within that
+        assert all(len(parts) <= 16 for f in hand.fingers.values() for _, parts in f.geo["blade_parts"])
         for side in "LR":
             aabb = p.getAABB(hand.body, hand.fingers[side].blade[0])
             assert aabb[1][1] - aabb[0][1] == pytest.approx(I.BLADE_WIDTH_M, abs=2.5e-3)  # AABBs add the margin

@@ -10,6 +10,7 @@ import pytest
 from scooplab.controllers.scooping import COMMAND_FIELDS
 from scooplab.robots import ddh
 from scooplab.robots.gimbal_motor import velocity_loop_sample_factor
+from scooplab.sim import scoop_objects as O
 from scooplab.sim.ddh_hand import AXIS_ORDER, MM, tilt_matrix
 from scooplab.sim.ddh_scoop import DDHScoopPlant, prescoop_thetas
 from scooplab.sim.physics import PhysicsSpec
@@ -160,7 +161,7 @@ def test_two_resets_are_bit_identical(plant):
 def test_objects_rest_on_the_table(plant, name):
     obs = plant.reset({"object": name, "start_height_m": 0.05}, np.random.default_rng(0))
     _, tr = _run(plant, _hold_cmd(obs), 0.2)[-1]
-    half = plant.spec.size[2] / 2
+    half = O.rest_height(plant.spec)  # the plano-convex Go stone's centroid sits below mid-height
     assert tr["obj_table"] == 1.0
     assert tr["obj.z"] == pytest.approx(half, abs=5e-5)  # primitives: no margin to float on
     assert abs(tr["obj.vz"]) < 1e-2 and tr["broken"] == 0.0

@@ -525,7 +525,7 @@ seed = 7
 description = "one scoop of a go stone (a lens: cylinders) against a wall, for the Rerun recording"
 
 [physics]
-timestep_s = 0.001
+timestep_s = 0.00025  # the hand's sampled velocity loop needs it (tests/test_ddh_scoop.py)
 control_timestep_s = 0.002
 
 [[conditions]]
@@ -541,7 +541,7 @@ criterion = "held_at_lift_end"
 hold_s = 0.2
 """
 
-DDH_PARTS = ("prox{}0", "prox{}1", "distal{}0", "distal{}1", "tip{}", "face{}", "body{}", "edge{}", "bevel{}")
+DDH_PARTS = ("prox{}0", "prox{}1", "distal{}0", "distal{}1", "tip{}", "edge{}", "face{}", "body{}", "bevel{}")
 DDH_LINKS = ["palm", *(part.format(s) for s in "LR" for part in DDH_PARTS)]
 
 # plot entity -> series, for the scene's channels (scooplab/sim/ddh_scoop.py, controllers/scooping.py)
@@ -554,6 +554,7 @@ DDH_PLOTS = {
     "plots/cmd/pos_gain": ["L0.pos_gain", "L1.pos_gain", "R0.pos_gain", "R1.pos_gain"],
     "plots/cmd/vel_gain": ["L0.vel_gain", "L1.vel_gain", "R0.vel_gain", "R1.vel_gain"],
     "plots/cmd/bandwidth": ["L0.bandwidth", "L1.bandwidth", "R0.bandwidth", "R1.bandwidth"],
+    "plots/cmd/armed": ["L0.armed", "L1.armed", "R0.armed", "R1.armed"],
     "plots/cmd/arm.v": ["arm.vx", "arm.vy", "arm.vz"],
     "plots/cmd/arm": ["arm.acc"],
     "plots/cmd/phase": ["phase"],
@@ -690,7 +691,8 @@ def test_ddh_blueprint(ddh_trial: tuple[Path, TrialLog]) -> None:
         ("TextDocument", "meta"),
     }
     assert set(containers) == {"plots", "obs", "cmd", "truth"}
-    assert [len(containers[c]) for c in ("obs", "cmd", "truth")] == [4, 6, 9]
+    # cmd: input_pos, pos_gain, vel_gain, bandwidth, armed, the arm, the phase
+    assert [len(containers[c]) for c in ("obs", "cmd", "truth")] == [4, 7, 9]
 
 
 def test_ddh_rrd_from_the_mcap_is_the_same(ddh_files: tuple[Path, TrialLog, Path]) -> None:

@@ -39,6 +39,7 @@ from scooplab.robots.odrive_axis import AxisConfig, AxisController
 from scooplab.robots.speedl import SpeedlProfile
 
 MM = 1e-3
+EDGE_LENGTH_M = 0.0035  # the blade's last 3.5 mm, where it is under 0.85 mm thick: capsules (blade_links)
 SIDES = ("L", "R")
 AXIS_ORDER = ("L0", "L1", "R0", "R1")  # the controllers' order
 
@@ -177,7 +178,7 @@ def lumped(mass_kg: float, part: I.LinkMass, bores, hardware_kg: float, flip_y: 
 
 
 def blade_links(geo: dict, tip_face_m: float, width_m: float):
-    """The blade, on two fixed links of the digit: [(name, frame origin in the digit's link frame, quaternion,
+    """The blade, on three fixed links of the digit: [(name, frame origin in the digit's link frame, quaternion,
     [(kind "capsule" | "box", size, centre in the link frame)])]; capsules lie along the width (the link's z).
 
     The blade (finger_tip.STL): a flat inner face on the line at phi through the tip, the body 5 mm thick behind it,
@@ -185,12 +186,16 @@ def blade_links(geo: dict, tip_face_m: float, width_m: float):
     collision margin that `changeDynamics` cannot change on a multibody link: a box collides exactly on its faces
     only when every half extent is above 1 mm, and its corners are rounded by 1 mm (measured with getClosestPoints:
     a 0.2 mm plate tilted 30 deg reaches 1.17 mm below its true corner). Capsules collide exactly (their margin is
-    their radius). So the wedge where the blade is under 2 mm thick (the last 9.7 mm) is a row of capsules, each
-    tangent to the inner face and the bevel, spaced 1.2 radii apart (the face ripples by < 0.2 of a radius: 1 um at
-    the tip, 0.2 mm at 9.7 mm), with two 0.01 mm capsules on the tip face's corners (so the tip face is square);
-    behind it, boxes at least 2 mm thick. Link "blade" (its frame at the tip, x along the inner face toward the tip,
-    y toward the back): the capsules, the inner face box and the 5 mm body; link "bevel" (rotated by the bevel
-    angle): the bevel's box.
+    their radius). So:
+    - "edge" (frame at the tip, x along the inner face toward the tip, y toward the back): two 0.01 mm capsules on
+      the tip face's corners (a square tip face), then capsules inscribed between the inner face and the bevel,
+      1.5 radii apart (the face ripples by a third of a radius: < 0.15 mm), over the first `EDGE_LENGTH_M`;
+    - "blade" (same frame): the inner face as a box 2 mm thick from there on (its faces exact), and the 5 mm body
+      behind the bevel. Between 3.5 and 9.7 mm from the tip that box stands up to 1.25 mm proud of the real bevel,
+      on the back, where only the table can touch it, and then only at attack angles below 30 deg;
+    - "bevel" (rotated by the bevel angle): the bevel's face as a 2 mm box, from where the wedge is 2 mm thick to
+      the body.
+    PyBullet keeps only the first 16 shapes of a compound, hence three links.
     """
     tx, ty = geo["tip"]
     phi, q = geo["phi"][0], geo["q"][0]
@@ -202,28 +207,28 @@ def blade_links(geo: dict, tip_face_m: float, width_m: float):
         return (t + u * tan_b) / (1.0 + 1.0 / cos_b)
 
     half_box = 0.00101  # > PyBullet's 1 mm margin: faces exact
-    u_box = (2 * half_box - t) / tan_b  # where the wedge is 2 half_box thick
     tiny = 1e-5
-    parts = [("capsule", (tiny, width_m - 2 * tiny), (-tiny, sb * tiny, 0.0)),
-             ("capsule", (tiny, width_m - 2 * tiny), (-tiny, sb * (t - tiny), 0.0))]
+    edge = [("capsule", (tiny, width_m - 2 * tiny), (-tiny, sb * tiny, 0.0)),
+            ("capsule", (tiny, width_m - 2 * tiny), (-tiny, sb * (t - tiny), 0.0))]
     u = inscribed(0.0)
-    while u < u_box:
+    while u < EDGE_LENGTH_M and len(edge) < 16:
         r = inscribed(u)
-        parts.append(("capsule", (r, width_m - 2 * r), (-u, sb * r, 0.0)))
-        u += 1.2 * r
-    body = I.BLADE_LENGTH_M - lb
-    th = I.BLADE_THICKNESS_M
-    parts.append(("box", ((I.BLADE_LENGTH_M - u_box) / 2, half_box, wh),
-                  (-(u_box + I.BLADE_LENGTH_M) / 2, sb * half_box, 0.0)))
-    parts.append(("box", (body / 2, th / 2, wh), (-(lb + body / 2), sb * th / 2, 0.0)))
-    blade = ("blade", (tx, ty, 0.0), _quat_z(phi), parts)
-    # the bevel: its outer face the line from the tip face's back corner at the bevel angle, from u_box to the body
+        edge.append(("capsule", (r, width_m - 2 * r), (-u, sb * r, 0.0)))
+        u += 1.5 * r
+    u_face = min(u, EDGE_LENGTH_M)
+    body, th = I.BLADE_LENGTH_M - lb, I.BLADE_THICKNESS_M
+    face = [("box", ((I.BLADE_LENGTH_M - u_face) / 2, half_box, wh),
+             (-(u_face + I.BLADE_LENGTH_M) / 2, sb * half_box, 0.0)),
+            ("box", (body / 2, th / 2, wh), (-(lb + body / 2), sb * th / 2, 0.0))]
+    frame = (tx, ty, 0.0), _quat_z(phi)
+    # the bevel: its outer face the line from the tip face's back corner at the bevel angle, from where the wedge is
+    # 2 half_box thick to the body
     n = (-math.sin(phi), math.cos(phi))
     corner = (tx + sb * t * n[0], ty + sb * t * n[1], 0.0)
-    lo, hi = u_box / cos_b, lb / cos_b
+    lo, hi = (2 * half_box - t) / tan_b / cos_b, lb / cos_b
     bevel = ("bevel", corner, _quat_z(phi - sb * math.radians(I.BLADE_BEVEL_DEG)),
              [("box", ((hi - lo) / 2, half_box, wh), (-(lo + hi) / 2, -sb * half_box, 0.0))])
-    return [blade, bevel]
+    return [("edge", *frame, edge), ("blade", *frame, face), bevel]
 
 
 def _quat_z(angle: float) -> list[float]:
@@ -554,7 +559,7 @@ class DDHHand:
             out.append((f"tip{s}", f.digit, mid, p.getQuaternionFromEuler([0, 0, q]), (bar, 0.004, w)))
             for j, (name, parts) in zip(f.blade, f.geo["blade_parts"], strict=True):
                 boxes = [(sz, c) for k, sz, c in parts if k == "box"]
-                names = ("face", "body") if name == "blade" else (name,)
+                names = {"blade": ("face", "body"), "bevel": ("bevel",), "edge": ()}[name]
                 for label, (half, centre) in zip(names, boxes, strict=True):
                     out.append((f"{label}{s}", j, list(centre), ident, tuple(2 * h for h in half)))
                 caps = [(sz, c) for k, sz, c in parts if k == "capsule"]

@@ -82,6 +82,14 @@ PARAMS: dict[str, Param] = {
                               "(the plausible range); 3.0 the middle. ISO/IEC 7810's 13-35 mm bending band would "
                               "pin it with the ISO/IEC 10373-1 rig's geometry, not in our sources", lo=0.5, hi=10.0,
                               evidence="assumed", plausible=(2.4, 4.1)),
+    "cracker_break_force_n": Param(4.0, "windowed mean digit force that breaks the cracker, N. Assumed: no cracker "
+                                   "fracture force was found (paper_a_evidence.md); a 5 mm baked plate fails in "
+                                   "bending at a few N, and the hand's stall pinch is 1.6-3.2 N: plausible 2-10 N",
+                                   lo=0.1, hi=100.0, evidence="assumed", plausible=(2.0, 10.0)),
+    "chip_break_force_n": Param(1.5, "windowed mean digit force that breaks the chip, N. Assumed: the only measured "
+                                "scale is potato chips under quasi-static ball penetration, 1.1-3.3 N (a different "
+                                "snack and load rate, paper_a_evidence.md): plausible 1.1-3.3 N", lo=0.1, hi=100.0,
+                                evidence="assumed", plausible=(1.1, 3.3)),
     "break_window_s": Param(0.003, "window of the mean digit normal force that breaks a fragile object, s "
                             "(DESIGN: 2-5 ms; per-step peaks scale with 1/dt)", lo=0.0005, hi=0.05),
     **HAND_PARAMS,
@@ -182,7 +190,8 @@ class DDHScoopPlant(SimPlant):
         self.obj = self.object.body  # contacts by body id count every link of a hinged card
         self.wall = (O.build_wall(p, x_obj + length / 2 * math.cos(math.radians(P["object_yaw_deg"])))
                      if P["support_wall"] == "far" else -1)
-        self._fragile = math.isfinite(self.spec.break_force_n)
+        self._break_n = P.get(f"{self.spec.name}_break_force_n", self.spec.break_force_n)
+        self._fragile = math.isfinite(self._break_n)
         n_win = max(1, int(round(P["break_window_s"] / self.physics.timestep_s)))
         self._force_win = [0.0] * n_win
         self._force_sum = 0.0
@@ -202,7 +211,7 @@ class DDHScoopPlant(SimPlant):
         h = self.hand
         for a in AXIS_ORDER:
             h.command_axis(a, cmd[f"{a}.input_pos"], cmd[f"{a}.pos_gain"], cmd[f"{a}.vel_gain"],
-                           cmd[f"{a}.bandwidth"])
+                           cmd[f"{a}.bandwidth"], armed=cmd.get(f"{a}.armed", 1.0) >= 0.5)
         h.speedl((cmd["arm.vx"], cmd["arm.vy"], cmd["arm.vz"]), cmd["arm.acc"])
 
     def advance(self) -> None:
@@ -240,10 +249,10 @@ class DDHScoopPlant(SimPlant):
         win[i] = f
         self._k += 1
         mean = self._force_sum / len(win)
-        if not self.broken and mean > self.spec.break_force_n:
+        if not self.broken and mean > self._break_n:
             self.broken = True
             self.events.append(("object_broken", {"t": self.t, "mean_force_n": mean,
-                                                  "threshold_n": self.spec.break_force_n}))
+                                                  "threshold_n": self._break_n}))
 
     def _read_state(self) -> None:
         p, h = self._p, self.hand
