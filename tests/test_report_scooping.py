@@ -118,18 +118,24 @@ def test_acrylic_speed_split_is_relative_and_the_wall_decides_the_method():
     assert "no scoop row for book" in d["why"].iloc[3]
 
 
+@pytest.mark.parametrize("speed, row", [(5.0, 10), (100.0, 11), (300.0, 11)])
+def test_a_run_with_one_acrylic_thumb_speed_is_low_below_the_configs_bandwidth(speed, row):
+    """A calibration's fit rows run one acrylic row alone: low below the configs' 100 1/s, else high."""
+    t = Trials().add(_scoop(50, 50, 120, 120, speed=speed) | {"object": "acrylic_block"}, success=1)
+    assert prepare(t.frame())["table_row"].tolist() == [row]
+
+
 def test_unmatched_trials_are_listed_with_why_never_dropped():
     t = Trials().add(0, success=1)
     t.add(_scoop(7, 7, 80, 80) | {"object": "cracker"}, success=1, failure=1)  # gains of neither cracker row
     t.add({"object": "banana", **_scoop()}, failure=2)
-    t.add(_scoop(50, 50, 120, 120, speed=5.0) | {"object": "acrylic_block"}, success=1)  # one speed only
     t.add(0, success=5, paper="B")  # another paper's trials: not paper A's
     d = prepare(t.frame())
-    assert len(d) == 6 and (d["table_row"] < 0).sum() == 5
+    assert len(d) == 5 and (d["table_row"] < 0).sum() == 4
     text = scooping_report(t.frame(), None, "table")
-    assert "Trials not in Table I: 5" in text
+    assert "Trials not in Table I: 4" in text
     assert "P-gains match none" in text and "(30, 50) -> (80, 80)" in text
-    assert "banana" in text and "low or high cannot be told" in text
+    assert "banana" in text
     assert "1/2 successes" in text  # the odd-gain cracker's counts
 
 

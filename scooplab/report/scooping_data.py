@@ -6,7 +6,8 @@ the parameter ``support_wall`` is ``"far"``, else ``scoop``; a trial goes to the
 ``object`` and method. Where an object has two scoop rows: by P-gains when the rows' gains differ (the
 fragile cracker / chip rows: (finger_prescoop_stiffness, thumb_prescoop_stiffness, finger_grasp_stiffness,
 thumb_grasp_stiffness) must equal the row's initial / final gains), else by thumb speed (the acrylic rows:
-the lowest ``digits_speed`` of the run's trials is "low", the highest "high"). Trials matching no row are
+the lowest ``digits_speed`` of the run's trials is "low", the highest "high"; a run with one speed is "low" below
+the configs' usual 100 1/s, else "high"). Trials matching no row are
 listed apart ("not in Table I") with the reason, never dropped.
 
 Readings of a row. A row may be run in several declared readings (the fragile objects' low gains: the finger
@@ -271,12 +272,22 @@ def _by_gains(g: pd.DataFrame, cand: list[int], gains: list, rows: pd.Series, wh
                 _gains_text(gains[r]) for r in cand)
 
 
+# The input filter bandwidth (digits_speed, 1/s) of every authors' config but hss_scoop_spd_exp's 5
+# (shared/reference/scooping_configs.csv): a run with one acrylic thumb speed is "low" below it, else "high".
+CONFIGS_DIGITS_SPEED = 100.0
+
+
 def _by_speed(g: pd.DataFrame, cand: list[int], ref: pd.DataFrame, rows: pd.Series, why: pd.Series) -> None:
     speeds = sorted(g["digits_speed"].dropna().unique())
-    if len(speeds) < 2:
-        why[g.index] = "one thumb speed (digits_speed) only in the run: low or high cannot be told"
-        return
     by_label = {ref.loc[r, "thumb_speed"]: r for r in cand}
+    if len(speeds) == 1:  # one speed (e.g. a calibration's fit rows): against the configs' usual bandwidth
+        label = "low" if speeds[0] < CONFIGS_DIGITS_SPEED else "high"
+        if label in by_label:
+            rows[g.index[g["digits_speed"] == speeds[0]]] = by_label[label]
+        return
+    if len(speeds) < 2:
+        why[g.index] = "no thumb speed (digits_speed) logged: low or high cannot be told"
+        return
     for i, s in g["digits_speed"].items():
         if s == speeds[0] and "low" in by_label:
             rows[i] = by_label["low"]
