@@ -118,7 +118,9 @@ def test_a_board_that_stops_answering_stops_the_arm_disarms_and_locks_the_rig(pl
     assert time.monotonic() - t0 < 20 * CALL_S
     rec = plant.stops[-1]
     assert rec.steps[0][1] == "arm.stopl" and rec.steps[0][2]  # the arm first, and it stopped
-    assert plant.arm.profile.v_cmd == [0.0, 0.0, 0.0]
+    prof = plant.arm.profile  # the stop acts after the UR10's latency: the last command, in effect or queued
+    last = list(prof.pending[-1][1]) if prof.pending else prof.v_cmd
+    assert last == [0.0, 0.0, 0.0]
     assert [s[2] for s in rec.steps[1:]] == [False, False]  # neither silent board could confirm its disarm
     assert plant.events[-1][0] == "emergency_stop"
     os.kill(pid, signal.SIGCONT)
@@ -134,7 +136,9 @@ def test_a_command_beyond_the_rigs_limits_is_refused_before_anything_is_sent(pla
     cmd = {**ctrl.step(obs), "arm.vz": -0.9}  # faster than the default limit (0.6 m/s)
     with pytest.raises(HardwareError, match="refusing speedl at 0.9 m/s"):
         plant.apply(cmd)
-    assert plant.arm.profile.v_cmd == [0.0, 0.0, 0.0]
+    prof = plant.arm.profile  # the stop acts after the UR10's latency: the last command, in effect or queued
+    last = list(prof.pending[-1][1]) if prof.pending else prof.v_cmd
+    assert last == [0.0, 0.0, 0.0]
     assert plant.interlock.tripped is not None
     plant.clear_interlock()
     obs = plant.reset(params, np.random.default_rng(1))  # cleared: the rig takes a trial again
