@@ -303,9 +303,17 @@ def test_old_golden_files_read_with_todays_names(path):
     assert log.channels["obs"].fields == tuple(plant.obs_fields)
     assert log.channels["truth"].fields == tuple(plant.truth_fields)
     assert log.channels["cmd"].fields == tuple(controllers.REGISTRY[log.meta["controller"]].COMMAND_FIELDS)
-    assert log.channels["obs"].units == () and unit_of(log.channels["obs"], "t") == ""
+    if log.channels["obs"].units:  # regenerated since (paper A's, issue 13): today's units, read back
+        assert unit_of(log.channels["obs"], "t") == "s"
+        return
+    assert unit_of(log.channels["obs"], "t") == ""
     assert set(channel_frames(path)["obs"].attrs["units"].values()) <= {"", "1", "s"}
     assert log.scenery == []
+
+
+def test_some_golden_files_predate_units():
+    """The reading of old files stays tested: paper B's golden logs were written before units."""
+    assert sum(read_trial(p).channels["obs"].units == () for p in GOLDEN) >= 2
 
 
 def _write_with_channel_metadata(src: Path, dst: Path, topic: str, key: str, value: str) -> None:

@@ -14,6 +14,7 @@ from click.testing import CliRunner
 
 from scooplab import view as view_module
 from scooplab.cli import main
+from scooplab.log.mcap_io import read_trial, write_trial
 
 GOLDEN = Path(__file__).parent / "golden"
 REACTIVE = "reactive__ball_speed_m_s=0.9866__offset_mm=46__r000"
@@ -32,7 +33,10 @@ def run_dir(tmp_path):
     trials.mkdir(parents=True)
     shutil.copy(GOLDEN / f"{PREDICTIVE}.mcap", trials)
     shutil.copy(GOLDEN / f"{REACTIVE}.mcap", trials)
-    shutil.copy(GOLDEN / f"{FAILING}.mcap", trials / f"z_{FAILING}.mcap")
+    # the golden direct pinch, relabelled a failure (since the evidence-led hand it holds the domino)
+    log = read_trial(GOLDEN / f"{FAILING}.mcap")
+    log.meta.update(outcome="failure", reason="not held at t = 1.500 s (0.000 s into the hold)")
+    write_trial(trials / f"z_{FAILING}.mcap", log)
     return tmp_path / "run"
 
 
