@@ -180,3 +180,36 @@ def test_the_calibrated_protocols_are_the_uncalibrated_ones_plus_their_calibrati
     if cal.calibration is not None:
         fitted = cal.calibration.values
         assert all(s.params[k] == v for s in cal.trials(reps=1)[:5] for k, v in fitted.items())
+
+
+def test_paper_a_fit_rows_are_table1s_own_trials_and_the_uncalibrated_protocol_is_table1_without_calibration():
+    """Paper A's calibration: calibrate-fit-rows.toml runs exactly scooping-calibrate.toml's fit rows as
+    table1.toml's trials (ids, seeds, physics, noise, outcome), and table1-uncalibrated.toml is table1.toml
+    without its [calibration]."""
+    from scooplab.cli import embedded_protocol
+    from scooplab.protocol import load
+    from scooplab.report.calibration import is_fit, paper_rows
+    from scooplab.report.scooping_data import prepare
+    from scooplab.study.spec import load as load_study
+
+    full = load(embedded_protocol("scooping/table1.toml"))
+    fit = load(embedded_protocol("scooping/calibrate-fit-rows.toml"))
+    plain = load(embedded_protocol("scooping/table1-uncalibrated.toml"))
+    seeds = {s.trial_id: s.seed for s in full.trials(reps=2)}
+    sub = fit.trials(reps=1)
+    assert len(sub) == 6 and all(seeds.get(s.trial_id) == s.seed for s in sub)
+    assert (fit.physics, fit.noise, fit.defaults, fit.criterion, fit.outcome, fit.seed) == \
+        (full.physics, full.noise, full.defaults, full.criterion, full.outcome, full.seed)
+    study = load_study(embedded_protocol("studies/scooping-calibrate.toml"))
+    fitted = {r["row"] for r in paper_rows("A") if is_fit(study.reference.fit, r)}
+    assert fitted == {1, 3, 4, 7, 9, 11}
+    # each fit condition lands on a fit row of Table I (the report's own row assignment)
+    import pandas as pd
+
+    frame = pd.DataFrame([{**s.params, "controller": s.controller, "trial_id": s.trial_id, "paper": "A",
+                           "outcome": "success"} for s in sub])
+    rows = prepare(frame)["table_row"].tolist()
+    assert sorted(r + 1 for r in rows) == sorted(fitted)
+    assert plain.calibration is None
+    assert [(s.trial_id, s.seed) for s in plain.trials(reps=1)] == [(s.trial_id, s.seed) for s in full.trials(reps=1)]
+    assert (plain.physics, plain.noise, plain.conditions) == (full.physics, full.noise, full.conditions)
