@@ -19,10 +19,10 @@ frame) is horizontal, the thumb (R) on the -x side of the finger (L).
 Each motor joint is driven in TORQUE_CONTROL by an ``AxisController`` (the ODrive 0.5 cascade with its input
 filter) updated every physics step on the exact joint state (or, with ``encoder_model = "pll"``, on the board's
 encoder estimator, ``EncoderPLL``), through the gimbal voltage model: shaft torque
-= s x command with s = Kt / (Kt_board R) = 0.25 (Kt 0.1 Nm/A, R = 10 ohm: estimates), stall torque 0.1 Nm,
-back-EMF damping included. Sampled-loop stability at 1 kHz needs k = s vel_gain dt / (2 pi J) < 2: with the
-GB54-2 rotor estimated at J = 4e-5 kg m^2 and vel_gain 1, k = 1.0 for a bare rotor, less with the linkage on
-it (the proximal link adds ~7e-6 kg m^2 at least). See ``HAND_PARAMS``.
+= s x command with s = Kt / (Kt_board R) = 0.318 / (0.04 R) = 0.53-1.06 (Kt sourced, R assumed 7.5-15 ohm),
+stall torque 0.21-0.42 Nm, back-EMF damping included. The sampled velocity loop needs k = s vel_gain dt / (2 pi J)
+< 2: 0.35-1.05 at 4 kHz over the plausible R and rotor J (4-6e-5 kg m^2), up to 2.1 at 2 kHz. Links, blades
+and masses: ``blade_links`` and ``scooplab.robots.ddh_inertia``; every constant: ``HAND_PARAMS``.
 """
 
 from __future__ import annotations
