@@ -9,9 +9,9 @@ are joined by two bending hinges (`HingedCard`). `make_object` returns a `SceneO
 the plant reports is the base's centre of mass), an optional per-physics-step `step` (the card's hinge springs)
 and its drawing.
 
-Friction (PyBullet: a pair's value is the product of both bodies'): table 0.5 (laminate), digits 0.5 (see
-``ddh_hand``), objects 0.5 unless stated: object-table 0.25, object-digit 0.25 (DESIGN: card-nail 1.0 jams,
-0.25 scoops), digit-table 0.25 (the thumb slides on the surface). Restitution 0 throughout (hard, lossy
+Friction (PyBullet: a pair's value is the product of both bodies'): table 0.5 (laminate), objects 0.5 unless
+stated (object-table 0.25), the bare PLA blades `digit_friction` (``ddh_hand``: assumed 0.4-1.2, so blade-object
+and blade-table pairs 0.2-0.6). Restitution 0 throughout (hard, lossy
 impacts of small light parts; a bounce would be a plant artefact, not a finding).
 """
 
