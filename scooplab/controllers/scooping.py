@@ -28,9 +28,9 @@ Sec. IV-B), both off by default (the script as it runs: vel_gain 1 in every phas
   ``initialize_pose`` with ``# gripper.disarm('L') # for fragile`` (``ddh.py`` ``disarm``: ``requested_state =
   AXIS_STATE_IDLE``, no torque: zero P and zero D), and ``simple_scoop`` re-arms the finger on the collision with
   ``# self.ddh.arm(pos_gain=self.fg_scp_stiff, BW=self.digits_spd, finger='L') #for fragile`` (``arm``'s
-  default ``vel_gain=1``). The command has no axis-state field, so the finger's two axes get ``pos_gain`` 0 and
-  ``vel_gain`` 0 from the slam's first tick to the collision detection, their ``input_pos`` following their own
-  ``pos`` reading (a board re-arms from ``pos_estimate``: ODrive 0.5 ``axis.cpp``); from the collision on the
+  default ``vel_gain=1``). The finger's two axes get ``armed`` 0 (idle; and ``pos_gain`` 0, ``vel_gain`` 0) from
+  the slam's first tick to the collision detection, their ``input_pos`` following their own ``pos`` reading
+  (a board re-arms from ``pos_estimate``: ODrive 0.5 ``axis.cpp``); from the collision on the
   SCOOP phase's commands apply (finger_scoop_stiffness, the phase's vel_gain, digits_speed).
 - ``fragile_vel_gain``: a lowered ``vel_gain`` on all four axes in the phases of Table I's "initial" gains and
   the scoop (PRESCOOP, SLAM, SCOOP, and ABORTED, which keeps the prescoop commands); LIFT and HOLD (Table I's
@@ -303,7 +303,7 @@ PARAMS: dict[str, Param] = {
         "#for fragile` in simple_scoop, script/scooping_primitives.py; both committed commented out with "
         "hss_cracker.yaml and hss_doritos.yaml, JS-RML/high_speed_scooping 0fa3a94; whether they ran for Table I "
         "is not recorded). From the slam's first tick to the collision detection its axes get pos_gain 0 and "
-        "vel_gain 0 (ddh.py disarm: AXIS_STATE_IDLE, zero P and zero D; the command has no state field), input_pos "
+        "vel_gain 0 and armed 0 (ddh.py disarm: AXIS_STATE_IDLE, zero P and zero D), input_pos "
         "following their own pos reading (a board re-arms from pos_estimate); from the collision the scoop phase's "
         "commands (finger_scoop_stiffness, that phase's vel_gain: arm()'s default 1 unless fragile_vel_gain is set, "
         "digits_speed). Default false: the script as it runs"),
