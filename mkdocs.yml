@@ -47,6 +47,7 @@ nav:
   - Viewers and Foxglove: viewers.md
   - pytest on logged trials: pytest.md
   - The rig: rig.md
+  - Importing a rig's logs: importing.md
   - Clusters (Ray): clusters.md
   - Crash safety: crash-safety.md
   - Performance: performance.md

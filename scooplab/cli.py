@@ -301,12 +301,14 @@ def validate(protocol):
 
 
 from scooplab.check_command import check_command  # noqa: E402
+from scooplab.import_command import import_  # noqa: E402
 from scooplab.params_command import params  # noqa: E402
 from scooplab.replay_command import replay  # noqa: E402
 from scooplab.report.command import report  # noqa: E402
 from scooplab.scaffold import new  # noqa: E402
 from scooplab.study.commands import calibrate, tune  # noqa: E402  (they use this module's helpers)
 from scooplab.testing_command import test  # noqa: E402
+from scooplab.traces.command import traces  # noqa: E402
 from scooplab.view import view  # noqa: E402
 
 main.add_command(tune)
@@ -318,6 +320,8 @@ main.add_command(params)
 main.add_command(report)
 main.add_command(new)
 main.add_command(check_command)
+main.add_command(import_)
+main.add_command(traces)
 
 
 if __name__ == "__main__":

@@ -58,6 +58,10 @@ class Experiment:
             installed experiment, by name, that declares one), optional.
         trial_figure: "module:function" drawing one logged trial of its scenes, ``function(trial_path, png_path)``
             (`scooplab replay TRIAL --figure OUT.png`), optional.
+        traces: "module:attr" of its `scooplab.traces.series.TraceSpec` (the time series `scooplab traces`
+            compares for its scenes' trials, and their named figures), optional.
+        importers: log format name -> "module:reader" (`scooplab.importing.trials.Reader`): the rig's own logs
+            that `scooplab import FORMAT` brings into run directories, optional.
     """
 
     name: str
@@ -74,6 +78,8 @@ class Experiment:
     smoke: str | None = None
     quickstart: str | None = None
     trial_figure: str | None = None
+    importers: Mapping[str, str] = field(default_factory=dict)
+    traces: str | None = None
     package: str = ""  # the installed distribution that declared it (filled in by the registry)
 
     def folder(self, kind: str) -> Path | None:
@@ -134,7 +140,7 @@ def build(entry_points) -> _Registry:
         if exp.name in experiments:
             raise RegistryError(f"two installed experiments are named {exp.name!r}: "
                                 f"{experiments[exp.name].package} and {package}")
-        for kind in ("scenes", "controllers", "criteria", "papers"):
+        for kind in ("scenes", "controllers", "criteria", "papers", "importers"):
             for name in getattr(exp, kind):
                 other = owners.get((kind, name))
                 if other is not None:
@@ -199,6 +205,11 @@ def criteria() -> dict[str, type]:
     return {name: load_object(target) for name, target in _names("criteria").items()}
 
 
+def importers() -> dict[str, str]:
+    """Log format name -> "module:reader", over every installed experiment (`scooplab import`)."""
+    return _names("importers")
+
+
 def papers() -> dict[str, str]:
     """A protocol's `paper` value -> "module:attribute" of its report (`scooplab.report.paper.Paper`)."""
     return _names("papers")
@@ -250,7 +261,7 @@ def describe() -> list[str]:
     lines = []
     for exp in _registry().experiments.values():
         lines.append(f"{exp.name} ({exp.package}){': ' + exp.summary if exp.summary else ''}")
-        for kind in ("scenes", "controllers", "criteria", "papers"):
+        for kind in ("scenes", "controllers", "criteria", "papers", "importers"):
             names = list(getattr(exp, kind))
             if names:
                 lines.append(f"  {kind}: {', '.join(names)}")

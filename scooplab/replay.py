@@ -37,6 +37,8 @@ def rejudge(log: TrialLog) -> Verdict:
     meta = log.meta
     if meta["outcome"] == "error":
         return Verdict("rejudge", True, f"trial ended in error ({meta['reason']}); nothing to re-judge")
+    if "imported" in meta:  # scooplab.importing: the outcome is what was declared at import
+        return Verdict("rejudge", True, f"labelled, not re-judged: {meta['outcome']} ({meta['reason']})")
     if getattr(outcome.CRITERIA[meta["criterion"]], "LABELLED", False):
         return Verdict("rejudge", True, f"labelled, not re-judged: {meta['outcome']} ({meta['reason']})")
     judge = outcome.CRITERIA[meta["criterion"]](meta["params"])
@@ -62,6 +64,13 @@ def replay_controller(log: TrialLog, overrides: dict | None = None, atol: float 
     cmd = log.channels.get("cmd")
     if cmd is None or len(cmd) == 0:  # an error trial may have none (it failed before its first tick)
         return Verdict("controller", meta["outcome"] == "error", "no commands logged")
+    if "imported" in meta:  # a rig's own log: what it did not log is absent
+        known = controllers.REGISTRY.get(meta["controller"])
+        missing = [f for f in getattr(known, "COMMAND_FIELDS", ()) if f not in cmd.fields]
+        if known is None or missing:
+            return Verdict("controller", True, f"an imported log ({meta['imported'].get('format')}) without all of "
+                           f"the controller's commands (no {_few(missing) or 'controller'}): no controller replay",
+                           skipped=True)
     ctrl = controllers.make(meta["controller"], {**meta["params"], **(overrides or {})})
     fields = tuple(ctrl.COMMAND_FIELDS)
     if tuple(cmd.fields) != fields:
@@ -86,6 +95,10 @@ def replay_controller(log: TrialLog, overrides: dict | None = None, atol: float 
     return Verdict("controller", False, f"{len(bad)} values differ ({how}); first at tick {cmd.tick[i]} "
                    f"(t = {cmd.time_s[i]:.4f} s, phase {phase}) field {cmd.fields[j]}: logged "
                    f"{float(cmd.values[i, j])!r}, replayed {float(out[i, j])!r}")
+
+
+def _few(names: list[str], n: int = 4) -> str:
+    return ", ".join(names[:n]) + (f" and {len(names) - n} more" if len(names) > n else "")
 
 
 def resimulate(log: TrialLog) -> tuple[Verdict, TrialLog | None]:
@@ -147,6 +160,8 @@ def read_checked(path: str | Path) -> TrialLog:
         raise LogError(path, f"not a scooplab trial log: its metadata lacks {', '.join(missing)}")
     if not isinstance(log.meta["params"], dict) or log.meta["criterion"] not in outcome.CRITERIA:
         raise LogError(path, "not a scooplab trial log: unknown criterion or malformed params")
+    if "imported" in log.meta:  # scooplab.importing: a log scooplab did not write; its outcome is a label
+        return log
     if log.meta["outcome"] != "error" and ("truth" not in log.channels or "cmd" not in log.channels):
         raise LogError(path, "not a scooplab trial log: no truth or cmd channel")
     return log

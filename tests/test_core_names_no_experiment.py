@@ -13,7 +13,7 @@ PKG = Path(__file__).resolve().parents[1] / "scooplab"
 # protocol, runner, log, study, the generic report, testing, the CLI and what they share; not the experiments,
 # nor the rig's and robots' own support (scooplab/hw, scooplab/robots), nor the shipped protocol files
 CORE = sorted([p for p in PKG.glob("*.py") if p.name != "__main__.py"]
-              + [p for d in ("runner", "log", "study", "report", "check", "controllers", "sim")
+              + [p for d in ("runner", "log", "study", "report", "check", "controllers", "sim", "importing", "traces")
                  for p in (PKG / d).rglob("*.py")])
 
 

@@ -22,8 +22,14 @@ def _error(directory, text, base=BASE) -> tuple[StudyError, str]:
     return e, shown
 
 
-def test_the_shipped_studies_load():
+def test_the_shipped_studies_load(tmp_path, monkeypatch):
+    from tests.ddh_logs import authors_like_run
+
+    authors_like_run(tmp_path)  # the trace study's reference: runs/authors-scoops, in the working directory
+    monkeypatch.chdir(tmp_path)
     specs = {path.stem: load(path) for path in sorted(STUDIES.glob("*.toml"))}
+    traces = specs["scooping-traces"].reference.traces
+    assert traces is not None and len(traces.fit) == 4 and dict(traces.channels)["tcp.vz"] == 0.05
     assert {"tactile-calibrate-small", "tactile-fig3-tune", "scooping-tune"} <= set(specs)
     assert all(spec.name == name for name, spec in specs.items())
     small = specs["tactile-calibrate-small"]

@@ -125,6 +125,9 @@ class _StudyPrinter:
             what = f"infeasible, scored {_num(ev.value)}: {d['infeasible']}"
         elif self.spec.kind == "tune":
             what = f"success {100 * ev.value:.1f} % ({d.get('successes')}/{d.get('trials')})"
+        elif "fit_logs" in d:  # a trace calibration
+            what = (f"summed squared trace error {ev.value:.2f} over {d.get('fit_logs')} fit logs "
+                    f"(RMS {_num(d.get('fit_trace_error'))} spreads)")
         else:
             what = (f"deviance {ev.value:.2f} on {d.get('fit_rows')} fit rows "
                     f"({d.get('fit_rows_within_15pp')} within 15 pp)")

@@ -99,13 +99,20 @@ def _reps_shown(rungs) -> str:
     return " then ".join(str(r) for r in rungs if r is not None) or "the protocol's"
 
 
+def _reference_record(spec: StudySpec) -> dict | None:
+    ref = spec.reference
+    if ref is None:
+        return None
+    out = {"source": ref.source, "fit": list(ref.fit)}
+    return {**out, "traces": ref.traces.record()} if ref.traces is not None else out
+
+
 def config_of(spec: StudySpec, group: Any, rungs: tuple) -> dict:
     """What must not change between sessions of one study (else its evaluations would not be comparable)."""
     return {"kind": spec.kind, "base_sha256": hashlib.sha256(spec.protocol.text).hexdigest(),
             "space": [d.describe() for d in spec.space], "select": {k: v for k, v in spec.select.where.items()},
             "split": spec.split, "group": group, "rungs": list(rungs),
-            "reference": None if spec.reference is None else {"source": spec.reference.source,
-                                                              "fit": list(spec.reference.fit)}}
+            "reference": _reference_record(spec)}
 
 
 
@@ -158,8 +165,7 @@ class Study:
             "split": self.spec.split, "groups": self.groups,
             "studies": [optuna_study_name(self.spec, g) for g in self.groups],
             "space": [d_.name for d_ in self.spec.space], "rungs": list(self.rungs), "budget": self.budget,
-            "reference": None if self.spec.reference is None else {"source": self.spec.reference.source,
-                                                                   "fit": list(self.spec.reference.fit)},
+            "reference": _reference_record(self.spec),
             "closing": None if self.spec.closing is None else {
                 "repetitions": self.spec.closing.repetitions, "seed": self.spec.closing.seed,
                 "baseline": self.spec.closing.baseline or "the base protocol's own values"},
@@ -324,7 +330,7 @@ class Study:
                                            on_start=self.on_start, on_progress=self.on_progress)
             if trials is None:  # the runner stopped on Ctrl-C / SIGTERM / a full disk
                 raise EvaluationStopped(result.notes[-1] if result.notes else "")
-            value, detail = self.objective(trials)
+            value, detail = self.objective(trials, run_dir)
             if detail.get("fit_rows_unselected"):
                 raise StudyRunError(f"{detail['fit_rows_unselected']} fit row(s) of the reference have no trial "
                                     f"in evaluation {number} (e.g. {detail['unselected_example']}): the study's "
@@ -338,11 +344,19 @@ class Study:
                     return value, detail, "pruned"
         return value, detail, "complete"
 
-    def objective(self, trials) -> tuple[float, dict]:
+    def objective(self, trials, run_dir: Path | None = None) -> tuple[float, dict]:
         from scooplab.study.objective import deviance, success_rate
 
         if self.spec.kind == "tune":
             return success_rate(trials)
+        traces = self.spec.reference.traces
+        if traces is not None:  # the logs of a rig: only the fit ones, never the held-out
+            from scooplab.study import trace_reference
+
+            if self._reference_rows is None:
+                self._reference_rows = trace_reference.logs(traces)[0]
+            value, detail = trace_reference.objective(traces, self._reference_rows, run_dir)
+            return value, {**detail, "trials": len(trials)}
         from scooplab.study.reference import reference_rows, rows_of_trials
 
         paper = self.spec.protocol.paper
@@ -382,10 +396,15 @@ def write_best(spec: StudySpec, study_dir: Path, storage) -> Path | None:
     best = best_trials(storage, spec)
     if not best:
         return None
-    what = "success rate over the selected conditions" if spec.kind == "tune" else \
-        "binomial deviance (summed G) on the fit rows"
+    traces = spec.reference.traces if spec.reference is not None else None
+    what = ("success rate over the selected conditions" if spec.kind == "tune" else
+            "summed squared trace error over the spreads, fit logs" if traces is not None else
+            "binomial deviance (summed G) on the fit rows")
     header = [f"objective: {what} ({spec.direction})"]
-    if spec.reference is not None:
+    if traces is not None:
+        header.append(f"reference: the imported logs of {_shown(traces.run)}; fit logs {list(traces.fit)}; every "
+                      "other log held out")
+    elif spec.reference is not None:
         header.append(f"reference: {spec.reference.source}; fit rows: {list(spec.reference.fit)}; every other row "
                       "held out")
     for group, t in best.items():
@@ -395,6 +414,14 @@ def write_best(spec: StudySpec, study_dir: Path, storage) -> Path | None:
                       f"objective {t.value:.4g}, values {shown}")
     values = {g: dict(t.params) for g, t in best.items()}
     return write(spec, study_dir, values, header)
+
+
+def _shown(path: str) -> str:
+    """A path as a reader elsewhere can follow it: relative to the working directory when inside it."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
 
 
 def _short(v: Any) -> str:

@@ -169,6 +169,42 @@ def calibration_rows(manifest: dict, study_dir: Path, eval_dir: str) -> pd.DataF
     return pd.DataFrame([r for r in rows if r["sim_n"] or r["fit"]])
 
 
+def trace_section(traces: dict, eval_dir: Path, out_dir: Path | None, stem: str) -> tuple[list, list, list[str]]:
+    """The best evaluation against the logs: fit and held-out trace errors apart, per log and channel; with
+    `out_dir` also trace_errors.csv and the traces' figures (each log a line, the evaluation's median and band)."""
+    from scooplab.study.trace_reference import TraceReference, logs, summary
+    from scooplab.traces.compare import load_run
+    from scooplab.traces.figures import plot_groups
+    from scooplab.traces.series import spec_for
+
+    ref = TraceReference(run=traces["run"], channels=tuple(traces["channels"].items()), fit=tuple(traces["fit"]),
+                         window=tuple(traces["window"]), align=traces["align"],
+                         ignore=tuple((i["source"], tuple(i["series"])) for i in traces.get("ignore", [])))
+    fit, held = logs(ref)
+    rows, lines = summary(ref, fit, held, eval_dir)
+    table = pd.DataFrame(rows)
+    disp = pd.DataFrame({"role": table["role"], "log": [t.split("@")[-1] for t in table["trial"]],
+                         "channel": table["channel"],
+                         "RMS error": [f"{e:.3g} {u}" for e, u in zip(table["rms_error"], table["unit"], strict=True)],
+                         "spread": [f"{s:g}" for s in table["spread"]],
+                         "error / spread": [f"{v:.2f}" for v in table["scaled"]]})
+    for role in ("fit", "held out"):
+        part = table[table["role"] == role]
+        for ch in dict.fromkeys(part["channel"]):
+            one = part[part["channel"] == ch]
+            lines.append(f"{role} {ch}: median RMS error {one['rms_error'].median():.3g} {one['unit'].iloc[0]} over "
+                         f"{len(one)} log(s)")
+    md = ["### The best evaluation against the logs", render.render_markdown(disp)]
+    txt = ["", "The best evaluation against the logs", render.render_text(disp)]
+    if out_dir is not None:
+        (out_dir / f"{stem}trace_errors.csv").write_text(render.render_csv(table), encoding="utf-8")
+        runs = [load_run(Path(ref.run), ref.align, ref.window), load_run(eval_dir, ref.align, ref.window)]
+        groups = spec_for(str(fit[0].meta.get("scene", ""))).GROUPS
+        for p in plot_groups(runs, groups, out_dir, ref.align, ref.window):
+            md.append(f"![{p.stem}]({p.name})")
+    return md, txt, lines
+
+
 def _calibration_summary(rows: pd.DataFrame) -> list[str]:
     lines = []
     for fit, name in ((True, "fit rows"), (False, "held-out rows")):
@@ -212,15 +248,21 @@ def build(study_dir: Path, fmt: str = "table", out_dir: Path | None = None, stor
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
+    traces = ((manifest.get("reference") or {}).get("traces")) if kind == "calibrate" else None
     objective = ("success rate over the selected conditions (maximised; broken, aborted and error trials count "
                  "as failures)" if kind == "tune" else
+                 "the summed squared trace error over the declared spreads, fit logs only (minimised)" if traces else
                  "binomial deviance, the summed G statistic of each fit row's 2x2 table (minimised)")
     head = [f"Study {manifest['study']} ({kind}): {objective}.",
             f"Base protocol {_shown_path(manifest['base_protocol'])}; searched: {', '.join(space)}; repetitions per "
             f"condition and evaluation: {manifest['rungs'][-1] or 'the protocol’s'}"
             f"{' (rungs ' + str(manifest['rungs']) + ')' if len(manifest['rungs']) > 1 else ''}; "
             f"budget {manifest['budget']}{' per ' + manifest['split'] + ' value' if manifest.get('split') else ''}."]
-    if kind == "calibrate":
+    if traces:
+        head.append(f"Reference: the imported logs of {_shown_path(traces['run'])}; fit logs {traces['fit']}; "
+                    f"channels (spread) {traces['channels']}; window {traces['window']} s around {traces['align']}; "
+                    "every other log is held out (never in the objective, the sampler or the pruner).")
+    elif kind == "calibrate":
         ref = manifest["reference"]
         head.append(f"Reference: {ref['source']}; fit rows {ref['fit']}; every other row is held out (never in "
                     "the objective, the sampler or the pruner). A held-out claim rests on `scooplab run "
@@ -263,7 +305,12 @@ def build(study_dir: Path, fmt: str = "table", out_dir: Path | None = None, stor
             lines.append("evaluations: " + ", ".join(f"{v} {k}" for k, v in n_states.items())
                          + f"; wall time {table['wall_time_s'].sum():.0f} s in all, "
                          f"{table['wall_time_s'].median():.1f} s median")
-            if kind == "calibrate":
+            if traces:
+                t_md, t_txt, t_lines = trace_section(traces, study_dir / str(best["eval_dir"]), out_dir, stem)
+                md += t_md
+                txt += t_txt
+                lines += t_lines
+            elif kind == "calibrate":
                 rows = calibration_rows(manifest, study_dir, str(best["eval_dir"]))
                 from scooplab.study.reference import key_columns
 

@@ -19,5 +19,7 @@ EXPERIMENT = Experiment(
     calibrations="scooplab:protocols/calibrations",
     layouts="scooplab:protocols/foxglove",
     smoke="smoke.toml",
+    traces="scooplab.experiments.scooping.scoop_traces:SPEC",  # link angles, psi, tip heights, the arm
+    importers={"ddh-logger": "scooplab.experiments.scooping.ddh_logger:read"},  # the authors' data_logger JSON
     trial_figure="scooplab.experiments.scooping.report.scooping_figures:trial_timeline",  # a Fig. 4-like timeline
 )

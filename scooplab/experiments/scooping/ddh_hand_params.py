@@ -83,14 +83,19 @@ HAND_PARAMS: dict[str, Param] = {
     "arm_acc_max_m_s2": Param(25.0, "TCP acceleration limit of the carriage, m/s^2 (above the configs' largest "
                               "reversal, 0.47^2 / (2 x 0.01) = 11 m/s^2)", lo=0.1, hi=100.0),
     "arm_latency_s": Param(S.UR10_LATENCY_S, "time from a speedl (or stopl) to the TCP starting to follow it, s. "
-                           "Sourced: the authors' plot of the UR10's measured z speed around a collision "
-                           "(JS-RML/high_speed_scooping media/plot_light/spd.png, digitized by "
-                           "bench/arm_plot_digitize.py: slam speed kept to the +32 ms sample, 20-35 ms). Their "
-                           "older raw logs of the same config (data.json, Jan. 2022) show ~65 ms; see "
-                           "results/paper_a/arm_response.md", lo=0.0, hi=0.5, evidence="sourced"),
+                           "Assumed, because its sources disagree: the authors' plot of the UR10's measured z speed "
+                           "around a collision (JS-RML/high_speed_scooping@73b328e media/plot_light/spd.png, "
+                           "digitized by bench/arm_plot_digitize.py) keeps the slam speed to its +32 ms sample "
+                           "(20-35 ms; the default), their raw logs of the same config (data.json at 8d4838b, "
+                           "bb5c4e2, 930ed59, 2022-01-28) to +50-58 ms, reversing from ~65 ms; the logger reads the "
+                           "speed up to one logger period after its stamp: plausible 20-85 ms "
+                           "(results/paper_a/arm_response.md)", lo=0.0, hi=0.5, evidence="assumed",
+                           plausible=(0.020, 0.085)),
     "arm_reverse_acc_m_s2": Param(S.UR10_REVERSE_ACC_M_S2, "acceleration of a speedl that reverses the TCP's motion "
-                                  "(the post-collision lift), m/s^2, used when above the commanded one; 0 = the "
-                                  "commanded. Sourced: the same plot, one 10.9 m/s^2 ramp (8.6-14.5) where the "
-                                  "script commanded v^2 / (2 slow_dist) = 4 m/s^2 (the January logs ran at the "
-                                  "commanded rate)", lo=0.0, hi=100.0, evidence="sourced"),
+                                  "(the post-collision lift), m/s^2, used when above the commanded one; 0 (or "
+                                  "anything below the commanded) = the commanded. Assumed, because its sources "
+                                  "disagree: the README plot shows one 10.9 m/s^2 ramp (8.6-14.5; the default) where "
+                                  "the script commanded v^2 / (2 slow_dist) = 4 m/s^2, the January logs the "
+                                  "commanded 3.9-4.0: plausible 0-14.5", lo=0.0, hi=100.0, evidence="assumed",
+                                  plausible=(0.0, 14.5)),
 }
