@@ -21,6 +21,7 @@ MODULES: dict[str, tuple[str, str]] = {
     "pytest": ("test", "pytest"),
     "xdist": ("test", "pytest-xdist"),
     "mkdocs": ("docs", "mkdocs"),
+    "mcap_ros2": ("ros", "mcap-ros2-support"),
 }
 
 

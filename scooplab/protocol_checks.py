@@ -168,7 +168,9 @@ class _Validator:
                 self.fail("calibration", "an inline calibration's fit rows are a paper's Table I rows: [protocol] "
                           "names no paper" + _shipped_hint(scene), "calibration")
             fit_paper, fit, values = paper, tab.get("fit"), tab.get("values")
-        problem = fit_problem(fit_paper, fit, paper_rows(fit_paper))
+        # a shipped calibration with fit = [] fitted no Table I row (a trace calibration, on a rig's own logs, whose
+        # study names them): every row is held out. An inline calibration names its rows.
+        problem = None if fit == [] and "use" in tab else fit_problem(fit_paper, fit, paper_rows(fit_paper))
         if problem:
             self.fail("calibration.fit", problem, "calibration")
         if not isinstance(values, dict) or not values:

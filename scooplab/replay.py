@@ -62,15 +62,18 @@ def replay_controller(log: TrialLog, overrides: dict | None = None, atol: float 
     first tick, its time, the field, both values and the replayed controller's phase there."""
     meta = log.meta
     cmd = log.channels.get("cmd")
-    if cmd is None or len(cmd) == 0:  # an error trial may have none (it failed before its first tick)
-        return Verdict("controller", meta["outcome"] == "error", "no commands logged")
     if "imported" in meta:  # a rig's own log: what it did not log is absent
         known = controllers.REGISTRY.get(meta["controller"])
-        missing = [f for f in getattr(known, "COMMAND_FIELDS", ()) if f not in cmd.fields]
+        logged = cmd.fields if cmd is not None and len(cmd) else ()
+        missing = [f for f in getattr(known, "COMMAND_FIELDS", ()) if f not in logged]
+        if known is not None and not logged:
+            missing = missing or ["commands"]
         if known is None or missing:
             return Verdict("controller", True, f"an imported log ({meta['imported'].get('format')}) without all of "
                            f"the controller's commands (no {_few(missing) or 'controller'}): no controller replay",
                            skipped=True)
+    if cmd is None or len(cmd) == 0:  # an error trial may have none (it failed before its first tick)
+        return Verdict("controller", meta["outcome"] == "error", "no commands logged")
     ctrl = controllers.make(meta["controller"], {**meta["params"], **(overrides or {})})
     fields = tuple(ctrl.COMMAND_FIELDS)
     if tuple(cmd.fields) != fields:
@@ -120,9 +123,16 @@ def resimulate(log: TrialLog) -> tuple[Verdict, TrialLog | None]:
         return Verdict("resim", False, "the attached protocol does not define this trial with this seed"), None
     fresh = run_trial(protocol, spec)
     problems = []
-    for key in ("outcome", "reason", "params"):
+    for key in ("outcome", "reason"):
         if fresh.meta[key] != meta[key]:
             problems.append(f"{key}: logged {meta[key]!r}, re-simulated {fresh.meta[key]!r}")
+    # a parameter added since the log was written runs at its default, which must leave the trial as it was: the
+    # channels below say whether it did; every parameter the log has must come back with its logged value
+    changed = {k: (v, fresh.meta["params"].get(k, "absent")) for k, v in meta["params"].items()
+               if fresh.meta["params"].get(k, "absent") != v}
+    if changed:
+        problems.append("params: " + ", ".join(f"{k} logged {a!r}, re-simulated {b!r}"
+                                               for k, (a, b) in changed.items()))
     for name, ch in log.channels.items():
         other = fresh.channels.get(name)
         if other is None or other.fields != ch.fields or not np.array_equal(other.tick, ch.tick):
@@ -158,10 +168,10 @@ def read_checked(path: str | Path) -> TrialLog:
     missing = [k for k in REQUIRED_META if k not in log.meta]
     if missing:
         raise LogError(path, f"not a scooplab trial log: its metadata lacks {', '.join(missing)}")
+    if "imported" in log.meta and isinstance(log.meta["params"], dict):  # scooplab.importing: its outcome is a label
+        return log
     if not isinstance(log.meta["params"], dict) or log.meta["criterion"] not in outcome.CRITERIA:
         raise LogError(path, "not a scooplab trial log: unknown criterion or malformed params")
-    if "imported" in log.meta:  # scooplab.importing: a log scooplab did not write; its outcome is a label
-        return log
     if log.meta["outcome"] != "error" and ("truth" not in log.channels or "cmd" not in log.channels):
         raise LogError(path, "not a scooplab trial log: no truth or cmd channel")
     return log

@@ -200,9 +200,9 @@ def test_the_shipped_calibrations_are_files_checked_as_a_protocol_checks_them():
     from scooplab import calibrations
     from scooplab.protocol import check_calibration
 
-    assert calibrations.names() == ["scooping-calibrate", "tactile-calibrate"]
+    assert calibrations.names() == ["scooping-calibrate", "scooping-traces", "tactile-calibrate"]
     assert calibrations.for_scene("tactile_ball") == ["tactile-calibrate"]
-    assert calibrations.for_scene("ddh_scoop") == ["scooping-calibrate"] and calibrations.for_scene("ddh_rig") == []
+    assert calibrations.for_scene("ddh_scoop") == ["scooping-calibrate", "scooping-traces"] and calibrations.for_scene("ddh_rig") == []
     root = Path(__file__).resolve().parents[1]
     for name, record in SHIPPED.items():
         cal = check_calibration(name)
@@ -249,7 +249,7 @@ def test_a_users_own_protocol_without_a_paper_uses_a_shipped_calibration(tmp_pat
     (own('use = "scooping-calibrate"'), 'calibration.use: scooping-calibrate calibrates scene ddh_scoop, not this '
      'protocol\'s scene tactile_ball; shipped for tactile_ball: use = "tactile-calibrate"'),
     (own('use = "tactile-calibrat"'), "calibration.use: unknown calibration 'tactile-calibrat'; did you mean "
-     "'tactile-calibrate'? shipped: scooping-calibrate, tactile-calibrate"),
+     "'tactile-calibrate'? shipped: scooping-calibrate, scooping-traces, tactile-calibrate"),
     (own('use = "tactile-calibrate"\nstudy = "mine"'), "calibration.study: use = ... names a shipped calibration"),
     (own('use = "tactile-calibrate"', paper="A"), "tactile-calibrate was fitted on paper B's Table I rows; this "
      "protocol is paper A's"),

@@ -46,6 +46,8 @@ class Imported:
         events: in time order (kind "collision_detected" with detail "source": where it was read from).
         scene, controller, paper: whose channel names and report the trial uses ("" when none).
         criterion: the experiment's criterion of a labelled rig trial, under which the declared outcome stands.
+        options: the declared keys that were the reader's options (e.g. rosbag2's `mapping`), kept apart from the
+            trial's condition.
         settings: the trial's parameters as the log shows them (e.g. {"finger_prescoop_stiffness": 30.0}).
         notes: what the reader inferred and how, one line each (kept in the trial's metadata).
         start_unix_s: the log's absolute start time, when it has one.
@@ -62,6 +64,7 @@ class Imported:
     notes: list[str] = field(default_factory=list)
     start_unix_s: float | None = None
     criterion: str = ""  # the rig's labelling criterion, if its experiment declares one
+    options: tuple[str, ...] = ()  # declared keys the reader took as its own options (a mapping file), not conditions
 
 
 #: A format's reader: (the file's bytes, its name, the declared conditions) -> Imported, or raise ImportProblem.
@@ -119,7 +122,7 @@ def imported_log(imp: Imported, *, fmt: str, path: Path, data: bytes, declared: 
     criterion: the reader's, else "declared at import"), else "unlabelled"; an outcome event closes the log as a
     run's trial is closed."""
     digest = hashlib.sha256(data).hexdigest()
-    condition, labels = split_declared(declared)
+    condition, labels = split_declared({k: v for k, v in declared.items() if k not in imp.options})
     outcome = str(labels.get("outcome", "unlabelled"))
     reason = str(labels.get("reason", "labelled at import" if "outcome" in labels else "not labelled at import"))
     ticks = [int(c.tick[-1]) for c in imp.channels.values() if len(c)]
@@ -143,7 +146,8 @@ def imported_log(imp: Imported, *, fmt: str, path: Path, data: bytes, declared: 
         "first_events": first, "wall_time_s": 0.0,
         "imported": {"format": fmt, "layout": imp.layout, "source_path": str(path), "source": source or "",
                      "sha256": digest, "bytes": len(data), "importer_version": IMPORTER_VERSION,
-                     "declared": dict(declared), "settings_from_log": dict(imp.settings), "notes": list(imp.notes),
+                     "declared": dict(declared), "options": {k: declared[k] for k in imp.options if k in declared},
+                     "settings_from_log": dict(imp.settings), "notes": list(imp.notes),
                      "start_unix_s": imp.start_unix_s},
         **provenance(),
     }

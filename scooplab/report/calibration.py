@@ -123,7 +123,8 @@ def summary_line(paper: str, trials: pd.DataFrame, conditions: pd.DataFrame | No
     values = ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
                        for k, v in (rec.get("values") or {}).items())
     fit = "; ".join(_filter_text(f) for f in rec["fit"])
-    held, fitted = table[~table["fit"]], table[table["fit"]]
+    fit_mask = table["fit"].astype(bool) if "fit" in table else pd.Series(False, index=table.index)
+    held, fitted = table[~fit_mask], table[fit_mask]
     return (f"Calibrated by study {rec.get('study', '?')} ({values}) on the fit rows {fit}; every other cell is "
             f"held out. Within {WITHIN_PP:g} percentage points of the paper: held out {_count(held)}, "
             f"fit {_count(fitted)}.")

@@ -41,6 +41,7 @@ import numpy as np
 
 from scooplab.experiments.scooping import scoop_objects as O
 from scooplab.experiments.scooping.ddh_hand import AXIS_ORDER, HAND_PARAMS, MM, DDHHand
+from scooplab.experiments.scooping.scoop_geometry import prescoop_points
 from scooplab.log.trial_log import Body
 from scooplab.log.units import Field, Fields
 from scooplab.params import Param
@@ -125,20 +126,20 @@ def _param(P: dict[str, Any], name: str):
 def prescoop_thetas(P: dict[str, Any]) -> tuple[dict[str, float], tuple[float, float]]:
     """Link angles (deg) of the prescoop pose and (F, T) distances along the surface line (mm, world x).
 
-    The controllers' ``prescoop_points`` geometry: F = (d + (f - c) cos t, -(f - c) sin t), T = (d - (c + b) cos t,
-    (c + b) sin t) in the gripper frame, f, b, c the prescoop positions and centre times the object length.
+    The controllers' geometry (`scoop_geometry.prescoop_points`, with the thumb's `thumb_offset_mm` where a
+    controller declares it); a point out of a digit's reach starts that digit at a fallback pose, which the settle
+    phase then leaves for the controller's set point.
     """
     length = _param(P, "object_length_mm")
     fg, tb = _param(P, "finger_prescoop_position") * length, _param(P, "thumb_prescoop_position") * length
     c = _param(P, "gripper_center") * length
-    d, tilt = _param(P, "contact_distance_mm"), math.radians(_param(P, "gripper_tilt_deg"))
-    st, ct = math.sin(tilt), math.cos(tilt)
-    f_g = (d + (fg - c) * ct, -(fg - c) * st)
-    t_g = (d - (c + tb) * ct, (c + tb) * st)
+    pts = prescoop_points(length, _param(P, "gripper_tilt_deg"), _param(P, "contact_distance_mm"),
+                          _param(P, "finger_prescoop_position"), _param(P, "thumb_prescoop_position"),
+                          _param(P, "gripper_center"), float(P.get("thumb_offset_mm", 0.0)))
     out = {}
-    for side, pt, fallback in (("L", f_g, (140.0, 20.0)), ("R", t_g, (140.0, -20.0))):
+    for side, pt, fallback in (("L", pts.finger_motor, (140.0, 20.0)), ("R", pts.thumb_motor, (140.0, -20.0))):
         try:
-            th = ddh.link_angles(*ddh.motor_from_gripper(*pt, side), side)
+            th = ddh.link_angles(*pt, side)
         except ValueError:
             th = ddh.link_angles(*fallback, side)
         a0, a1 = ddh.SIDE_AXES[side]
@@ -189,8 +190,11 @@ class DDHScoopPlant(SimPlant):
                                     yaw=math.radians(P["object_yaw_deg"]), timestep_s=self.physics.timestep_s,
                                     modulus_pa=P["card_modulus_gpa"] * 1e9)
         self.obj = self.object.body  # contacts by body id count every link of a hinged card
-        self.wall = (O.build_wall(p, x_obj + length / 2 * math.cos(math.radians(P["object_yaw_deg"])))
-                     if P["support_wall"] == "far" else -1)
+        # the wall touches the object's far end: its nearest corner, for an object turned by its yaw noise (the
+        # face of a yawed box reaches L/2 |cos yaw| + W/2 |sin yaw| beyond its centre along x)
+        yaw = math.radians(P["object_yaw_deg"])
+        reach = length / 2 * abs(math.cos(yaw)) + self.spec.size[1] / 2 * abs(math.sin(yaw))
+        self.wall = O.build_wall(p, x_obj + reach) if P["support_wall"] == "far" else -1
         self._break_n = P.get(f"{self.spec.name}_break_force_n", self.spec.break_force_n)
         self._fragile = math.isfinite(self._break_n)
         n_win = max(1, int(round(P["break_window_s"] / self.physics.timestep_s)))

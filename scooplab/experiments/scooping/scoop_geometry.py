@@ -12,11 +12,17 @@ from scooplab.robots import ddh
 FINGER_SIDE = "L"   # top-down scooping: the left finger is the finger (scooping_primitives.initialize_pose)
 THUMB_SIDE = "R"    # ... and the right one the thumb, watched for the collision (simple_scoop: right_a2)
 
-# ddh_driver config (high_speed_scooping/config/ddh_scooping.yaml): r_max = l1 + l2 - r_max_offset; the driver's
-# ik_finger_pos silently clamps a distal-joint distance beyond it, so such targets are rejected here
+# The driver's range for the distal-joint distance r (JS-RML/high_speed_scooping@6e630cc:config/ddh_scooping.yaml,
+# the config the scooping notebooks load; the same values in HKUST-RML/ddh_driver@def56ef:config/default.yaml):
+# r_max = l1 + l2 - r_max_offset, r_min = sqrt(l1^2 - l2^2) + r_min_offset. Its ik_finger_pos clamps r into
+# [r_min, r_max] instead of failing (script/ddh.py line 476; ddh_driver/gripper.py line 256), so a target beyond
+# either bound silently reaches another point: such targets are rejected here. With r_min_offset 0, r_min is the
+# distal-joint distance of the singular pose itself (l1 cos a2 = sqrt(l1^2 - l2^2) at l1 sin a2 = l2): the clamp
+# puts the digit at a2 = ddh.A2_SINGULAR_DEG, where its a2 can rise no further.
 DRIVER_R_MAX_OFFSET_MM = 1.0
 DRIVER_R_MAX_MM = ddh.L1_MM + ddh.L2_MM - DRIVER_R_MAX_OFFSET_MM
-
+DRIVER_R_MIN_OFFSET_MM = 0.0
+DRIVER_R_MIN_MM = math.sqrt(ddh.L1_MM**2 - ddh.L2_MM**2) + DRIVER_R_MIN_OFFSET_MM  # 35.71 mm
 
 
 @dataclass(frozen=True)
@@ -42,7 +48,7 @@ class PrescoopPoints:
 
 def prescoop_points(object_length_mm: float, gripper_tilt_deg: float, contact_distance_mm: float,
                     finger_prescoop_position: float, thumb_prescoop_position: float,
-                    gripper_center: float) -> PrescoopPoints:
+                    gripper_center: float, thumb_offset_mm: float = 0.0) -> PrescoopPoints:
     """Prescoop fingertip set points from the object geometry and the gripper tilt.
 
     Follows ``scooping_primitives.HighSpeedScooping.initialize_pose`` (top-down case). With
@@ -60,6 +66,14 @@ def prescoop_points(object_length_mm: float, gripper_tilt_deg: float, contact_di
     ``P_gripper_Motor{L,R}`` (= ``ddh.motor_from_gripper``). The object thickness plays no part: the script
     reads ``object_thickness`` but never uses it.
 
+    ``thumb_offset_mm`` (default 0: ``initialize_pose``) moves T by that much along the surface's normal, away from
+    the gripper, past the surface line: ``T + thumb_offset (sin theta, cos theta)``. This is
+    ``HighSpeedScooping.wall_init``'s ``thumb_offset`` ("thumb offset: increase contact range",
+    JS-RML/high_speed_scooping@6e630cc:script/scooping_primitives.py line 252, there with the roles mirrored: finger
+    R, thumb L, so (sin theta, -cos theta)); the book on a wall ran with 20 mm (``scoop.wall_init(-0.2, 20)``,
+    script/hss_test.ipynb, "picking book from wall"). The thumb then touches first and is pushed back by the
+    surface before the finger reaches it.
+
     Returns:
         PrescoopPoints (mm).
     """
@@ -67,7 +81,7 @@ def prescoop_points(object_length_mm: float, gripper_tilt_deg: float, contact_di
     fg, tb, center = finger_prescoop_position * length, thumb_prescoop_position * length, gripper_center * length
     s, c = math.sin(math.radians(gripper_tilt_deg)), math.cos(math.radians(gripper_tilt_deg))
     f_g = (contact_distance_mm + (fg - center) * c, -(fg - center) * s)
-    t_g = (contact_distance_mm - (center + tb) * c, (center + tb) * s)
+    t_g = (contact_distance_mm - (center + tb) * c + thumb_offset_mm * s, (center + tb) * s + thumb_offset_mm * c)
     f_m = ddh.motor_from_gripper(*f_g, FINGER_SIDE)
     t_m = ddh.motor_from_gripper(*t_g, THUMB_SIDE)
     return PrescoopPoints(f_g, t_g, (f_m[0], f_m[1]), (t_m[0], t_m[1]), fg - length / 2)
@@ -88,8 +102,22 @@ def tip_setpoint_turns(x_mm: float, y_mm: float, side: str) -> dict[str, float]:
 
     Raises:
         ValueError: the target is outside the finger's workspace, or needs the distal joint farther than the
-            driver's r_max (84 mm; ``ik_finger_pos`` would clamp it and so reach another point).
+            driver's r_max (84 mm) or nearer than its r_min (35.71 mm): ``ik_finger_pos`` would clamp it and so
+            reach another point, for a target inside the inner reach the singular pose (``DRIVER_R_MIN_MM``).
     """
+    rho = math.hypot(x_mm, y_mm)
+    if rho <= ddh.TIP_REACH_MIN_MM:
+        # the driver's tip IK is a two-link arm of l1 and the virtual link: defined down to v - l1, clamped below
+        # the five-bar's own reach, refused (FloatingPointError, caught: "Target position out of finger
+        # workspace!", no command sent) under v - l1
+        driver = (f"the driver's ik_finger_pos would clamp its distal joint to r_min = {DRIVER_R_MIN_MM:.4g} mm, "
+                  f"the singular pose a2 = {ddh.A2_SINGULAR_DEG:.4f} deg, where a2 can rise no further and the "
+                  "collision check cannot fire" if rho > ddh.VIRTUAL_LINK_MM - ddh.L1_MM else
+                  "the driver would refuse it and leave the digit where it was")
+        raise ValueError(
+            f"fingertip target ({x_mm:.6g}, {y_mm:.6g}) mm of finger {side} is out of the workspace: "
+            f"{rho:.4g} mm from its motor axis, inside the linkage's reach {ddh.TIP_REACH_MIN_MM:.4g} mm; {driver}"
+        )
     theta0, theta1 = ddh.link_angles(x_mm, y_mm, side)
     r = math.hypot(*ddh.distal_joint(theta0, theta1))
     if r > DRIVER_R_MAX_MM + 1e-9:
@@ -123,3 +151,33 @@ def attack_angle_deg(obs: dict[str, float], side: str, tilt_deg: float) -> float
                              side)
     d = (float(state.phi_deg) + tilt_deg) % 180.0
     return min(d, 180.0 - d)
+
+
+SINGULAR_RISE_FRACTION = 0.5  # near the singular limit the collision is a2 rising half the room left (ours)
+
+
+def collision_rise_deg(a2_init_deg: float, threshold_deg: float,
+                       singular_fraction: float = SINGULAR_RISE_FRACTION) -> float:
+    """The rise of the watched a2 (deg) that counts as the collision, for a digit resting at ``a2_init_deg``.
+
+    The authors' rule, ``a2_cur - a2_init > threshold`` (``simple_scoop``, 0.3 deg), wherever the digit can rise
+    that far: ``threshold_deg`` itself while ``a2_init + threshold < ddh.A2_SINGULAR_DEG``. A five-bar cannot
+    open past its singular limit (l1 sin a2 = l2): pushed on there it folds through into its other assembly mode
+    and a2 falls again, so from a pose nearer the limit than the threshold no rise of that size exists and the
+    check could never fire. There the rise waited for is ``singular_fraction`` of what is left,
+    ``singular_fraction (A2_SINGULAR_DEG - a2_init)``: a push-back of the tip that the pose allows (a2's rise
+    toward the limit is the tip's distance from the motor axis falling, monotonically on the driver's branch).
+    0 when the digit rests at or beyond the limit.
+
+    Args:
+        a2_init_deg: the watched a2 at slam start, deg.
+        threshold_deg: the authors' rise, deg (``collision_threshold_deg``, 0.3).
+        singular_fraction: share of the room left below the limit, dimensionless, 0..1.
+
+    Returns:
+        The rise, deg (>= 0).
+    """
+    room = ddh.A2_SINGULAR_DEG - a2_init_deg
+    if threshold_deg < room:
+        return threshold_deg
+    return max(0.0, singular_fraction * room)

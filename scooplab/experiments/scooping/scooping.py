@@ -38,8 +38,9 @@ Sec. IV-B), both off by default (the script as it runs: vel_gain 1 in every phas
 
 What this adds to the script: a PRESCOOP phase that waits for the digits to settle on their set points
 before the slam (the script's blocking ``set_pose`` gave them that time), an approach deadline and a travel
-budget (no collision by then: ABORTED, arm stopped), and a lift closed on the measured TCP height instead of
-a sleep computed from the nominal profile.
+budget (no collision by then: ABORTED, arm stopped), a collision rise that fits below the five-bar's singular
+limit (``collision_threshold_deg``: the script's 0.3 deg wherever a2 can rise that far, which is every pose of the
+authors' configs), and a lift closed on the measured TCP height instead of a sleep computed from the nominal profile.
 
 Observation used, per control tick: ``t`` (s); ``{axis}.pos`` (ODrive ``encoder.pos_estimate``, turns) and
 ``{axis}.vel`` (turns/s) for the axes L0, L1, R0, R1; ``tcp.z`` (m, base frame, up) and ``tcp.vz`` (m/s).
@@ -60,6 +61,7 @@ from scooplab.experiments.scooping.scoop_geometry import (  # noqa: F401 (re-exp
     THUMB_SIDE,
     PrescoopPoints,
     attack_angle_deg,
+    collision_rise_deg,
     finger_a2_deg,
     prescoop_points,
     tip_setpoint_turns,
@@ -115,7 +117,12 @@ def safety_params(approach_travel_m: float = 0.25) -> dict[str, Param]:
     return {
         "collision_threshold_deg": Param(
             0.3, "collision when the watched a2 exceeds its value at slam start by more than this, deg; "
-            "simple_scoop's `a2_cur - a2_init > 0.3`", lo=0.01, hi=10.0),
+            "simple_scoop's `a2_cur - a2_init > 0.3`. Where a2 at slam start lies nearer the five-bar's singular "
+            "limit (ddh.A2_SINGULAR_DEG, 44.43 deg) than this, a2 cannot rise this far (pushed on at the limit "
+            "the linkage folds through and a2 falls): the rise waited for is then half the room left, "
+            "(A2_SINGULAR_DEG - a2_init) / 2, and a pose whose rise would be under settle_a2_deg (not to be told "
+            "from rest) aborts before the slam, reason 'collision_undetectable' (scoop_geometry.collision_rise_deg; "
+            "ours: every pose of the authors' configs leaves room for 0.3 deg)", lo=0.01, hi=10.0),
         "approach_timeout_s": Param(
             5.0, "no collision this long after the slam started: abort, arm stopped, s; the script's "
             "speedl(..., t=5) lets the arm stop after 5 s anyway", lo=0.05, hi=30.0),
@@ -158,6 +165,11 @@ PARAMS: dict[str, Param] = {
                                       f"edge, dimensionless; {_CFG}", lo=0.0, hi=2.0),
     "thumb_prescoop_position": Param(0.2, f"thumb's prescoop point T_dist / object_length beyond the scooping "
                                      f"edge, dimensionless; {_CFG}", lo=0.0, hi=2.0),
+    "thumb_offset_mm": Param(0.0, "thumb's prescoop point moved this far past the support surface (along its normal, "
+                             "away from the gripper), mm: wall_init's thumb_offset ('thumb offset: increase contact "
+                             "range', script/scooping_primitives.py), 20 for the book on a wall (hss_test.ipynb: "
+                             "scoop.wall_init(-0.2, 20)); 0: initialize_pose, the top-down rows (prescoop_points)",
+                             lo=-50.0, hi=50.0),
     "gripper_center": Param(0.8, f"gripper centre line center_dist / object_length from the scooping edge, "
                             f"dimensionless; {_CFG}", lo=0.0, hi=3.0),
     "digits_speed": Param(100.0, f"ODrive input_filter_bandwidth of every axis, all phases, 1/s (higher = faster "
@@ -242,6 +254,7 @@ class SlamSequence(Controller):
         self._t_slam = 0.0
         self._z_slam = 0.0
         self._a2_init = 0.0
+        self._rise = float(P["collision_threshold_deg"])  # the a2 rise that counts as the collision, deg
         self._z_stop = 0.0
         self._acc_rev = 0.0
         self._vel_up = float(P["lift_vel_m_s"])
@@ -308,13 +321,19 @@ class SlamSequence(Controller):
                 # simple_scoop: a2_init read just before the slam's speedl
                 self._a2_init = self._watched_a2(obs)
                 self._t_slam, self._z_slam = t, float(obs["tcp.z"])
-                self._enter(ScoopPhase.SLAM, t, a2_init_deg=self._a2_init, tcp_z=self._z_slam)
+                threshold = float(P["collision_threshold_deg"])
+                self._rise = collision_rise_deg(self._a2_init, threshold)
+                capped = {} if self._rise == threshold else {"collision_rise_deg": self._rise}
+                if self._rise < P["settle_a2_deg"]:
+                    self._abort(t, "collision_undetectable", a2_init_deg=self._a2_init, **capped)
+                else:
+                    self._enter(ScoopPhase.SLAM, t, a2_init_deg=self._a2_init, tcp_z=self._z_slam, **capped)
             elif t - self._t0 >= P["settle_timeout_s"]:
                 self._abort(t, "digits_not_settled")
         elif code == ScoopPhase.SLAM:
             a2 = self._watched_a2(obs)
             z = float(obs["tcp.z"])
-            if a2 - self._a2_init > P["collision_threshold_deg"]:
+            if a2 - self._a2_init > self._rise:
                 vz = float(obs["tcp.vz"])
                 # the script falls back to -smack_vel when get_tcp_speed() reads 0.0; a non-negative reading
                 # mid-slam is as implausible, so it gets the same fallback
@@ -376,7 +395,8 @@ class Scooping(SlamSequence):
         """{"prescoop": {axis: turns}, "grasp": {axis: turns}}; raises ValueError for unreachable targets."""
         P = self.params
         pts = prescoop_points(P["object_length_mm"], P["gripper_tilt_deg"], P["contact_distance_mm"],
-                              P["finger_prescoop_position"], P["thumb_prescoop_position"], P["gripper_center"])
+                              P["finger_prescoop_position"], P["thumb_prescoop_position"], P["gripper_center"],
+                              float(P.get("thumb_offset_mm", 0.0)))  # .get: logs from before it replay as recorded
         self.prescoop = pts
         gx, gy = P["digit_grasp_x_mm"], P["digit_grasp_y_mm"]
         pre = {**tip_setpoint_turns(*pts.finger_motor, FINGER_SIDE), **tip_setpoint_turns(*pts.thumb_motor,
