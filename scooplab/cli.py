@@ -49,9 +49,13 @@ def main():
                    "the CPUs of the local Ray instance the run starts.")
 @click.option("--reps", type=click.IntRange(1, 100_000), default=None,
               help="Override the repetitions of every condition (for quick looks).")
-@click.option("--rerun", type=click.Choice(["all", "failures", "none"]), default="none", show_default=True,
+@click.option("--rerun", default="none", show_default=True, metavar="all|failures|none|live[=HOST:PORT]",
+              callback=lambda ctx, param, v: _rerun_choice(v),
               help="Which trials also get a Rerun recording (.rrd) as they run. Any trial's recording can be "
-                   "built later from its MCAP: scooplab replay TRIAL --rrd OUT.rrd (~0.1 s).")
+                   "built later from its MCAP: scooplab replay TRIAL --rrd OUT.rrd (~0.1 s). live: stream each "
+                   "trial as it runs to a new Rerun viewer (needs a display), live=HOST:PORT or a URL: to a "
+                   "running viewer or server; trials then run one at a time in this process (one viewer shows "
+                   "one trial at a time: -j > 1 is refused), the layout is the recording's.")
 @click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True,
               help="Where trials run: this machine's processes, or Ray tasks (needs the ray extra).")
 @click.option("--address", default=None, metavar="ADDR",
@@ -85,6 +89,15 @@ def run(protocol, run_dir, workers, reps, rerun, executor, address, report, log_
     proto = _with_assignments(_load(protocol), assignments)
     if executor == "ray":
         require("ray", what="--executor ray")
+    live = None
+    if rerun.startswith("live"):  # before any trial runs: one line if no viewer can be reached or started
+        from scooplab.log.rerun_live import LiveError, open_stream
+
+        try:
+            live = open_stream(rerun, workers=workers, executor=executor)
+        except LiveError as e:
+            fail(str(e))
+        click.echo(f"live: each trial streams to the Rerun viewer at {live.url} as it runs")
     if run_dir is None:
         run_dir, resuming = default_run_dir(proto, reps=reps)
         if resuming:
@@ -94,8 +107,9 @@ def run(protocol, run_dir, workers, reps, rerun, executor, address, report, log_
     signal.signal(signal.SIGTERM, interrupt)  # a scheduler's stop ends the run as cleanly as Ctrl-C
     progress = Progress()
     try:
-        result = pool.run(proto, run_dir, workers=workers, reps=reps, rerun=rerun, executor=executor,
-                          address=address, on_start=progress.start, on_progress=progress.update, log_time=log_time)
+        result = pool.run(proto, run_dir, workers=workers, reps=reps, rerun="none" if live else rerun,
+                          executor=executor, address=address, on_start=progress.start, on_progress=progress.update,
+                          log_time=log_time, live=live)
     except (RunDirError, pool.ExecutorError) as e:
         fail(str(e))
     except OSError as e:
@@ -120,6 +134,13 @@ def run(protocol, run_dir, workers, reps, rerun, executor, address, report, log_
 
         click.echo(build(run_dir, "table", run_dir / "report"))
         click.echo(f"report files: {run_dir / 'report'}")
+
+
+def _rerun_choice(value: str) -> str:
+    """`--rerun`: all, failures, none, live or live=TARGET (TARGET is checked when the run opens it)."""
+    if value in ("all", "failures", "none", "live") or value.startswith("live="):
+        return value
+    raise click.BadParameter(f"{value!r} is not one of all, failures, none, live, live=HOST:PORT")
 
 
 def _run_command(p: dict, run_dir: Path) -> list[str]:

@@ -169,7 +169,8 @@ def test_a_trial_logs_the_calibration_and_the_index_reads_it(tmp_path):
 
 
 # -- shipped calibrations, used by name (issue 21) -------------------------------------------------------------
-# The values the shipped protocols pasted inline before they named the files: naming them must change nothing.
+# The values the shipped protocols pasted inline before they named the files (scooping-calibrate: refitted in issue
+# 23, the dynamics on the authors' logged traces, the fracture forces on the counts): naming them must change nothing.
 SHIPPED = {
     "tactile-calibrate": {
         "study": "tactile-calibrate",
@@ -179,9 +180,10 @@ SHIPPED = {
     "scooping-calibrate": {
         "study": "scooping-calibrate",
         "fit": [{"row": [1, 3, 4, 7, 9, 11]}],
-        "values": {"motor_phase_resistance_ohm": 14.618206362586577, "rotor_inertia_kg_m2": 4.4357980182633785e-05,
-                   "digit_friction": 0.6555130931042916, "cracker_break_force_n": 8.760428800459096,
-                   "chip_break_force_n": 1.1701880661677684}},
+        "values": {"motor_phase_resistance_ohm": 8.485061311433116, "rotor_inertia_kg_m2": 5.255677839993962e-05,
+                   "digit_friction": 0.4035536016561989, "arm_latency_s": 0.0541406800719178,
+                   "arm_reverse_acc_m_s2": 2.8439673649705695, "cracker_break_force_n": 6.992309657194998,
+                   "chip_break_force_n": 1.622590684076807}},
 }
 OWN = ('[protocol]\nname = "mine"\n{paper}scene = "{scene}"\nseed = 1\n\n[calibration]\n{cal}\n\n'
        '[[conditions]]\n{cond}\n')
@@ -202,7 +204,8 @@ def test_the_shipped_calibrations_are_files_checked_as_a_protocol_checks_them():
 
     assert calibrations.names() == ["scooping-calibrate", "scooping-traces", "tactile-calibrate"]
     assert calibrations.for_scene("tactile_ball") == ["tactile-calibrate"]
-    assert calibrations.for_scene("ddh_scoop") == ["scooping-calibrate", "scooping-traces"] and calibrations.for_scene("ddh_rig") == []
+    assert calibrations.for_scene("ddh_scoop") == ["scooping-calibrate", "scooping-traces"]
+    assert calibrations.for_scene("ddh_rig") == []
     root = Path(__file__).resolve().parents[1]
     for name, record in SHIPPED.items():
         cal = check_calibration(name)

@@ -242,7 +242,7 @@ def _declarations(m: Mapping) -> dict[str, dict[str, Field]]:
 
 
 def _criterion(scene: str) -> str:
-    """The labelling criterion of `scene`'s experiment (a rig's: "operator_label"), under which a declared
+    """The labelling criterion of `scene`'s experiment (a rig's labelling one), under which a declared
     outcome stands; "" when it has none."""
     from scooplab import registry
 

@@ -44,15 +44,19 @@ class ExecutorLost(Exception):
     """The executor failed during the run (a worker process died, the cluster went away); one line."""
 
 
-def run_and_record(protocol: Protocol, spec: TrialSpec, rerun: str, rrd_path: Path, log_time: str = RELATIVE):
+def run_and_record(protocol: Protocol, spec: TrialSpec, rerun: str, rrd_path: Path, log_time: str = RELATIVE,
+                   live=None):
     """Run one trial, write its Rerun recording to `rrd_path` if `rerun` asks for one, return its TrialLog
     (with "rerun_error" in its meta if the recording failed: the viewer file is optional, the MCAP the record).
-    With `log_time` "wall" its meta gets the trial's start (`anchor_log_time`)."""
+    With `log_time` "wall" its meta gets the trial's start (`anchor_log_time`). With `live` (a
+    `scooplab.log.rerun_live.LiveStream`) the trial streams to its viewer as it runs."""
     from scooplab.runner.trial import run_trial
 
     started_ns = time.time_ns()
-    log = run_trial(protocol, spec)
+    log = run_trial(protocol, spec, live)
     anchor_log_time(log, log_time, started_ns)
+    if live is not None:
+        live.done(log)  # its meta is complete now
     if rerun == "all" or (rerun == "failures" and log.meta["outcome"] != "success"):
         try:
             from scooplab.log.rerun_io import write_rrd
@@ -79,11 +83,12 @@ def summary(log) -> dict:
             "wall_time_s": m["wall_time_s"]}
 
 
-def execute_trial(protocol: Protocol, spec: TrialSpec, run_dir: Path, rerun: str, log_time: str = RELATIVE) -> dict:
+def execute_trial(protocol: Protocol, spec: TrialSpec, run_dir: Path, rerun: str, log_time: str = RELATIVE,
+                  live=None) -> dict:
     """Run one trial and commit its files (a local worker, which sees RUN_DIR). Returns its `summary`."""
     from scooplab.log.mcap_io import write_trial
 
-    log = run_and_record(protocol, spec, rerun, rd.trial_path(run_dir, spec.trial_id, ".rrd"), log_time)
+    log = run_and_record(protocol, spec, rerun, rd.trial_path(run_dir, spec.trial_id, ".rrd"), log_time, live)
     write_trial(rd.trial_path(run_dir, spec.trial_id), log)  # last: its presence means "finished"
     return summary(log)
 

@@ -100,11 +100,11 @@ def _work(spec: TrialSpec) -> dict:
 
 
 def _in_process(protocol: Protocol, todo: list[TrialSpec], run_dir: Path, rerun: str,
-                log_time: str = RELATIVE) -> Iterator[dict]:
+                log_time: str = RELATIVE, live=None) -> Iterator[dict]:
     try:
         for spec in todo:
             try:
-                yield execute_trial(protocol, spec, run_dir, rerun, log_time)
+                yield execute_trial(protocol, spec, run_dir, rerun, log_time, live)
             except (OSError, LogError) as e:  # the trial ran but its file could not be committed
                 yield {"trial_id": spec.trial_id, "outcome": UNWRITTEN, "reason": f"{type(e).__name__}: {e}"}
     finally:  # the run is over (or stopped): a rig's arm is stopped and its boards disarmed, its emulator ended
@@ -242,7 +242,8 @@ def _record_death(protocol: Protocol, spec: TrialSpec, run_dir: Path, how: str, 
 def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: int | None = None,
         rerun: str = "none", executor: str = "local", address: str | None = None,
         on_progress: Callable[[dict, RunResult], None] | None = None,
-        on_start: Callable[[RunResult, int], None] | None = None, log_time: str = RELATIVE) -> RunResult:
+        on_start: Callable[[RunResult, int], None] | None = None, log_time: str = RELATIVE,
+        live=None) -> RunResult:
     """Run every pending trial of `protocol` into `run_dir` (resuming what is there).
 
     Args:
@@ -259,6 +260,8 @@ def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: 
         log_time: the MCAP files' log times: "relative" (from 0, the trial's time_s) or "wall" (from the
             trial's start, Unix time; recorded in its meta as "log_time_origin_ns"). Each file keeps its own, so a
             run resumed with the other mode mixes both harmlessly; the trials' data is the same either way.
+        live: a `scooplab.log.rerun_live.LiveStream` (`open_stream`): each trial streams to its viewer as it
+            runs, one at a time in this process (`rerun_live.refusal` says which options it refuses).
 
     Raises:
         ExecutorError: the executor cannot run here (ray missing, a real-time scene on Ray, no cluster).
@@ -275,6 +278,13 @@ def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: 
         ray_executor.check(protocol, workers=workers, address=address)  # before anything is written
     elif address is not None:
         raise ExecutorError("--address applies to the Ray executor only (--executor ray)")
+    if live is not None:
+        from scooplab.log.rerun_live import refusal
+
+        why = refusal(workers, executor)
+        if why:
+            raise ExecutorError(why)
+        workers = 1
     rd.prepare(run_dir, protocol, reps)
     specs = protocol.trials(reps)
     todo, done, notes = rd.pending(run_dir, specs)
@@ -293,12 +303,14 @@ def run(protocol: Protocol, run_dir: Path, *, workers: int | None = None, reps: 
                 return result
             results = session.results(protocol, todo, run_dir, rerun, log_time)
         elif workers == 1 or not todo:
-            results = _in_process(protocol, todo, run_dir, rerun, log_time)
+            results = _in_process(protocol, todo, run_dir, rerun, log_time, live)
         else:
             results = _pooled(protocol, todo, run_dir, rerun, workers, log_time)
         if on_start:
             on_start(result, len(todo))
         _consume(results, result, on_progress)
+    if live is not None:
+        result.notes += live.close()
     return result
 
 

@@ -50,8 +50,11 @@ def trial_params(protocol: Protocol, spec: TrialSpec) -> tuple[dict[str, Any], d
     return {**spec.params, **drawn}, drawn, rng
 
 
-def run_trial(protocol: Protocol, spec: TrialSpec) -> TrialLog:
-    """Run one trial and return its complete log (outcome "error" with the reason if anything failed)."""
+def run_trial(protocol: Protocol, spec: TrialSpec, live=None) -> TrialLog:
+    """Run one trial and return its complete log (outcome "error" with the reason if anything failed).
+
+    `live`: a `scooplab.log.rerun_live.LiveStream` that also gets every row and event as the trial runs (the
+    caller ends its recording with ``live.done(log)``); None records with the plain Recorder alone."""
     wall0 = time.perf_counter()
     params, drawn, rng = trial_params(protocol, spec)
     dt = protocol.physics.control_timestep_s
@@ -70,6 +73,8 @@ def run_trial(protocol: Protocol, spec: TrialSpec) -> TrialLog:
         pose_fields = tuple(f"{b.name}.{s}" for b in bodies for s in POSE_SUFFIXES)
         rec = Recorder({"obs": plant.obs_fields, "cmd": ctrl.COMMAND_FIELDS, "truth": plant.truth_fields,
                         "truth_poses": pose_fields}, max_ticks, dt)
+        if live is not None:  # the same rows to the viewer too; without live, the loop below is the recorder's alone
+            rec = live.tee(rec, spec.trial_id, bodies, plant.scenery() if hasattr(plant, "scenery") else [])
         ctrl.reset()
         for tick in range(max_ticks):
             cmd = ctrl.step(obs)
