@@ -180,10 +180,10 @@ SHIPPED = {
     "scooping-calibrate": {
         "study": "scooping-calibrate",
         "fit": [{"row": [1, 3, 4, 7, 9, 11]}],
-        "values": {"motor_phase_resistance_ohm": 8.485061311433116, "rotor_inertia_kg_m2": 5.255677839993962e-05,
-                   "digit_friction": 0.4035536016561989, "arm_latency_s": 0.0541406800719178,
-                   "arm_reverse_acc_m_s2": 2.8439673649705695, "cracker_break_force_n": 6.992309657194998,
-                   "chip_break_force_n": 1.622590684076807}},
+        "values": {"motor_phase_resistance_ohm": 11.628151743824727, "rotor_inertia_kg_m2": 5.588625058169731e-05,
+                   "arm_latency_s": 0.055312443009319534, "arm_reverse_acc_m_s2": 0.6311388405410536,
+                   "digit_friction": 0.5743192073053511, "cracker_break_force_n": 3.344067078952511,
+                   "chip_break_force_n": 3.1190992492012923}},
 }
 OWN = ('[protocol]\nname = "mine"\n{paper}scene = "{scene}"\nseed = 1\n\n[calibration]\n{cal}\n\n'
        '[[conditions]]\n{cond}\n')

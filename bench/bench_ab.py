@@ -1,0 +1,113 @@
+"""A/B against a pinned build: both builds timed on the same trials in one run, interleaved (a benchmark).
+
+    python bench/bench_ab.py [REF] [--rounds 2] [--only b|a] [--force] [--out results/bench_ab.txt]
+
+REF (default ef676b0, the build whose timings set issue 24's goals) and this checkout's HEAD are each built from git
+(`git archive`) into a temporary virtual environment of their own (sharing this interpreter's installed
+dependencies, `--system-site-packages`; each package itself installed, not editable), so both run as installed
+code with their own shipped protocols and default outputs. Workloads, each run by `scooplab run ... --no-report`
+into a fresh directory:
+
+* paper B: its protocols/tactile/table1.toml at one repetition per condition (156 trials), -j 1 and -j 2;
+* paper A: its full protocols/scooping/table1.toml, -j 1 and -j 2.
+
+Per round, every workload runs once per build, the builds alternating (REF first in even rounds); the faster of
+each build's rounds is kept. Printed and written to --out: each time, the ratio HEAD / REF beside its goal, and
+HEAD's 2-worker efficiency (t1 / (2 t2)). The machine must be idle (`load_guard`): absolute times move with the
+machine, the ratios much less, and neither holds beside other work.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from load_guard import add_force_option, check_idle  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+REF = "ef676b0"
+GOALS = {("B", 2): 0.45, ("A", 2): 0.53}  # HEAD / REF time, at -j 2 (issue 24)
+EFFICIENCY_GOAL = 0.9
+WORKLOADS = {"B": ("tactile/table1.toml", ["--reps", "1"]), "A": ("scooping/table1.toml", [])}
+
+
+def build(rev: str, where: Path) -> Path:
+    """A virtual environment with scooplab at `rev` installed; returns its `scooplab` executable."""
+    src = where / f"src-{rev}"
+    src.mkdir(parents=True)
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev], capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(src)], input=archive, check=True)
+    venv = where / f"venv-{rev}"
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True)
+    subprocess.run([str(venv / "bin" / "pip"), "install", "-q", "--no-deps", "--no-build-isolation", str(src)],
+                   check=True)
+    return venv / "bin" / "scooplab"
+
+
+def protocol_of(exe: Path, name: str) -> str:
+    code = f"import scooplab, pathlib; print(pathlib.Path(scooplab.__file__).parent / 'protocols' / {name!r})"
+    return subprocess.run([str(exe.parent / "python"), "-c", code], capture_output=True, text=True,
+                          check=True).stdout.strip()
+
+
+def time_run(exe: Path, protocol: str, extra: list[str], workers: int, out: Path) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([str(exe), "run", protocol, "-o", str(out), "-j", str(workers), "--no-report", *extra],
+                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("ref", nargs="?", default=REF)
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--only", choices=("a", "b"), help="one paper's workloads only")
+    ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench_ab.txt")
+    add_force_option(ap)
+    args = ap.parse_args()
+    mark = check_idle(args.force)
+    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                          check=True).stdout.strip()
+    papers = [args.only.upper()] if args.only else ["B", "A"]
+    with tempfile.TemporaryDirectory(prefix="scooplab-ab-") as tmp:
+        tmp = Path(tmp)
+        exes = {args.ref: build(args.ref, tmp), head: build(head, tmp)}
+        best: dict[tuple[str, str, int], float] = {}
+        for rnd in range(args.rounds):
+            for paper in papers:
+                for workers in (1, 2):
+                    order = list(exes) if rnd % 2 == 0 else list(exes)[::-1]
+                    for rev in order:
+                        name, extra = WORKLOADS[paper]
+                        out = tmp / f"run-{rev}-{paper}-{workers}-{rnd}"
+                        t = time_run(exes[rev], protocol_of(exes[rev], name), extra, workers, out)
+                        n = len(list((out / "trials").glob("*.mcap")))
+                        print(f"round {rnd}: paper {paper} -j {workers} {rev}: {t:.1f} s ({n} trials){mark}",
+                              flush=True)
+                        key = (rev, paper, workers)
+                        best[key] = min(best.get(key, t), t)
+    lines = [f"scooplab A/B: HEAD {head} against {args.ref}, the faster of {args.rounds} interleaved rounds, "
+             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}{mark}"]
+    for paper in papers:
+        for workers in (1, 2):
+            ref_t, cur_t = best[(args.ref, paper, workers)], best[(head, paper, workers)]
+            goal = GOALS.get((paper, workers))
+            verdict = f"  goal <= {goal:.2f}: {'met' if cur_t / ref_t <= goal else 'NOT met'}" if goal else ""
+            lines.append(f"paper {paper} -j {workers}: {args.ref} {ref_t:7.1f} s  HEAD {cur_t:7.1f} s  ratio "
+                         f"{cur_t / ref_t:.2f}{verdict}{mark}")
+        eff = best[(head, paper, 1)] / (2 * best[(head, paper, 2)])
+        lines.append(f"paper {paper} 2-worker efficiency (HEAD): {eff:.2f}  goal >= {EFFICIENCY_GOAL}: "
+                     f"{'met' if eff >= EFFICIENCY_GOAL else 'NOT met'}{mark}")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    args.out.write_text(text)
+    print(f"written: {args.out}")
+
+
+if __name__ == "__main__":
+    main()
