@@ -44,21 +44,28 @@ def build(rev: str, where: Path) -> Path:
     subprocess.run(["tar", "-x", "-C", str(src)], input=archive, check=True)
     venv = where / f"venv-{rev}"
     subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True)
-    subprocess.run([str(venv / "bin" / "pip"), "install", "-q", "--no-deps", "--no-build-isolation", str(src)],
-                   check=True)
-    return venv / "bin" / "scooplab"
+    # --ignore-installed: the interpreter's own scooplab (often an editable checkout) must not satisfy it
+    subprocess.run([str(venv / "bin" / "pip"), "install", "-q", "--no-deps", "--no-build-isolation",
+                    "--ignore-installed", str(src)], check=True)
+    exe = venv / "bin" / "scooplab"
+    where = protocol_of(exe, "")
+    if not where.startswith(str(venv)):
+        raise SystemExit(f"Error: the {rev} build imports scooplab from {where}, not from its own environment")
+    return exe
 
 
 def protocol_of(exe: Path, name: str) -> str:
     code = f"import scooplab, pathlib; print(pathlib.Path(scooplab.__file__).parent / 'protocols' / {name!r})"
-    return subprocess.run([str(exe.parent / "python"), "-c", code], capture_output=True, text=True,
-                          check=True).stdout.strip()
+    # from the environment's own directory: `python -c` puts the working directory first on sys.path, and a
+    # checkout's would shadow the build under test
+    return subprocess.run([str(exe.parent / "python"), "-c", code], capture_output=True, text=True, check=True,
+                          cwd=exe.parent).stdout.strip()
 
 
 def time_run(exe: Path, protocol: str, extra: list[str], workers: int, out: Path) -> float:
     t0 = time.perf_counter()
     subprocess.run([str(exe), "run", protocol, "-o", str(out), "-j", str(workers), "--no-report", *extra],
-                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=exe.parent)
     return time.perf_counter() - t0
 
 
@@ -103,6 +110,7 @@ def main() -> None:
         eff = best[(head, paper, 1)] / (2 * best[(head, paper, 2)])
         lines.append(f"paper {paper} 2-worker efficiency (HEAD): {eff:.2f}  goal >= {EFFICIENCY_GOAL}: "
                      f"{'met' if eff >= EFFICIENCY_GOAL else 'NOT met'}{mark}")
+    lines += [f"paper {p}: not run (--only)" for p in ("B", "A") if p not in papers]
     text = "\n".join(lines) + "\n"
     print(text)
     args.out.write_text(text)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -31,6 +32,9 @@ from scooplab.log import mcap_io as mio
 from scooplab.log.mcap_messages import cdr_messages
 from scooplab.log.mcap_write import dumps
 from scooplab.log.trial_log import POSE_SUFFIXES, Body, Channel, Event, TrialLog
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from load_guard import add_force_option, check_idle  # noqa: E402
 
 RATE_HZ = 500.0
 
@@ -148,7 +152,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=15)
     ap.add_argument("--ticks", type=int, default=3000)
+    add_force_option(ap)
     args = ap.parse_args()
+    check_idle(args.force)
     log = synthetic_trial(args.ticks)
     duration_s = args.ticks / RATE_HZ
     n_msgs = sum(len(c) for c in log.channels.values())

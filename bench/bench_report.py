@@ -49,6 +49,9 @@ from scooplab.report import index
 from scooplab.runner.run_dir import trial_path
 from scooplab.runner.trial import trial_params
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from load_guard import add_force_option, check_idle  # noqa: E402
+
 N_TRIALS = 15_600
 MARK = "bench_report"
 VERSION = 1  # of the synthetic run's recipe; a different one is rebuilt
@@ -221,7 +224,9 @@ def main() -> None:
     ap.add_argument("--rebuild", action="store_true", help="build the synthetic run again")
     ap.add_argument("-j", "--workers", type=int, default=2, help="processes writing the synthetic run")
     ap.add_argument("--repeat", type=int, default=3, help="warm and after-change timings: median of N")
+    add_force_option(ap)
     args = ap.parse_args()
+    check_idle(args.force)
     run = build_run(args.dir, args.workers, args.rebuild)
     print(f"SYNTHETIC run (a timing bench, not a result): {N_TRIALS} trial files written by write_trial from "
           "real trials' channels, outcomes drawn at the recorded run's rates")

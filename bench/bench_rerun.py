@@ -16,6 +16,7 @@ import argparse
 import math
 import os
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -35,6 +36,9 @@ from scooplab.log.rerun_io import (
     write_rrd,
 )
 from scooplab.log.trial_log import Body, Channel, Event, TrialLog
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from load_guard import add_force_option, check_idle  # noqa: E402
 
 
 def synthetic_trial(
@@ -169,7 +173,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=20)
     ap.add_argument("--max-rate-hz", type=float, default=100.0)
+    add_force_option(ap)
     args = ap.parse_args()
+    check_idle(args.force)
 
     t0 = time.perf_counter()
     log = synthetic_trial()

@@ -24,6 +24,7 @@ import argparse
 import os
 import random
 import shutil
+import sys
 import tempfile
 import threading
 import time
@@ -34,6 +35,9 @@ from scooplab.log.mcap_io import write_trial
 from scooplab.protocol import load
 from scooplab.runner import pool
 from scooplab.runner.trial import run_trial
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from load_guard import add_force_option, check_idle  # noqa: E402
 
 REFERENCE_MS_PER_TRIAL = 104.0  # logging-off paper B on the machine the goals were set on (issue 11)
 REPORT_15600_S = 8.1            # cold report over 15,600 trials there (bench/bench_report.py)
@@ -126,7 +130,9 @@ def main() -> None:
     ap.add_argument("--paper-a-full", action="store_true", help="run paper A's whole table1.toml end to end")
     ap.add_argument("--report-run", type=Path, default=None,
                     help="also time `scooplab report` over this existing run directory (e.g. a full table1 run)")
+    add_force_option(ap)
     args = ap.parse_args()
+    check_idle(args.force)
     table1 = load(embedded_protocol("tactile/table1.toml"))
     specs = sample(table1, args.trials)
     tmp = Path(tempfile.mkdtemp(prefix="scooplab-bench-"))

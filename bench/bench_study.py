@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import shutil
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -26,6 +27,9 @@ from scooplab.runner import pool
 from scooplab.study import engine
 from scooplab.study.spec import load
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from load_guard import add_force_option, check_idle  # noqa: E402
+
 
 def main() -> None:
     ap = argparse.ArgumentParser()
@@ -33,7 +37,9 @@ def main() -> None:
     ap.add_argument("--evals", type=int, default=5, help="evaluations (per split value)")
     ap.add_argument("--reps", type=int, default=None, help="override the study's repetitions")
     ap.add_argument("-j", "--workers", type=int, default=2)
+    add_force_option(ap)
     args = ap.parse_args()
+    check_idle(args.force)
     spec = load(args.study)
     tmp = Path(tempfile.mkdtemp(prefix="bench-study-"))
     inner: list[float] = []      # the runner's part of each evaluation

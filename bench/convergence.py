@@ -10,11 +10,16 @@ Usage: python bench/convergence.py [--reps N] [--settings 0.001:20 0.0005:20 0.0
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 from scooplab.cli import embedded_protocol
 from scooplab.protocol import load, loads
 from scooplab.runner.trial import run_trial
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from load_guard import add_force_option, check_idle  # noqa: E402
 
 SUBSET = """
 [[conditions]]
@@ -47,7 +52,9 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--reps", type=int, default=4)
     ap.add_argument("--settings", nargs="+", default=["0.001:20", "0.0005:20", "0.00025:20", "0.001:50"])
+    add_force_option(ap)
     args = ap.parse_args()
+    check_idle(args.force)
     load(embedded_protocol("tactile/table1.toml"))  # fail early if the shipped protocol is broken
     baseline: dict[str, str] | None = None
     for setting in args.settings:

@@ -16,12 +16,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import multiprocessing as mp
+import sys
 import time
 from collections import defaultdict
 from pathlib import Path
 
 from scooplab import protocol as P
 from scooplab.runner.trial import run_trial
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from load_guard import add_force_option, check_idle  # noqa: E402
 
 DEFAULT = Path(__file__).resolve().parents[1] / "scooplab" / "protocols" / "scooping" / "table1.toml"
 
@@ -44,7 +48,9 @@ def main() -> None:
     ap.add_argument("-j", "--workers", type=int, default=2)
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="override a parameter in every trial (a number or a string)")
+    add_force_option(ap)
     a = ap.parse_args()
+    check_idle(a.force)
     overrides = {}
     for item in a.set:
         name, _, value = item.partition("=")

@@ -38,6 +38,9 @@ def rejudge(log: TrialLog) -> Verdict:
     if meta["outcome"] == "error":
         return Verdict("rejudge", True, f"trial ended in error ({meta['reason']}); nothing to re-judge")
     if "imported" in meta:  # scooplab.importing: the outcome is what was declared at import
+        if meta["outcome"] == "unlabelled":
+            return Verdict("rejudge", True, "an imported log with no outcome declared (import it with --set "
+                           "outcome=...): nothing to re-judge", skipped=True)
         return Verdict("rejudge", True, f"labelled, not re-judged: {meta['outcome']} ({meta['reason']})")
     if getattr(outcome.CRITERIA[meta["criterion"]], "LABELLED", False):
         return Verdict("rejudge", True, f"labelled, not re-judged: {meta['outcome']} ({meta['reason']})")
@@ -109,6 +112,9 @@ def resimulate(log: TrialLog) -> tuple[Verdict, TrialLog | None]:
     from scooplab.runner.trial import run_trial
 
     meta = log.meta
+    if "imported" in meta:
+        return Verdict("resim", True, f"an imported log ({meta['imported'].get('format')}): a rig's own recording, "
+                       "nothing to re-simulate (`scooplab traces` puts it beside a simulated run)", skipped=True), None
     if registry.real_time(str(meta.get("scene"))):
         return Verdict("resim", True, f"a {meta['scene']} trial ran in real time against the rig (or its "
                        "emulation): nothing to re-simulate; the controller replay is its check", skipped=True), None
