@@ -104,6 +104,7 @@ def test_same_bytes_are_one_trial_and_report_replay_work(logs, tmp_path):
     (b'{"foo": [1, 2]}', "no t, L0, L1, R0, R1"),
     (b'[1, 2, 3]', "not of samples"),
     (b'"text"', "a JSON str"),
+    (json.dumps({"t": [], **{a: [] for a in PRESCOOP}}).encode(), "a logged trial has at least 2"),
     (json.dumps({"t": [0, 10, 10], **{a: [1, 2, 3] for a in PRESCOOP}}).encode(), "not strictly increasing"),
     (json.dumps({"t": [0, 10, 20], **{a: [1, 2] for a in PRESCOOP}}).encode(), "no clock has as many"),
     (json.dumps({"t": [0, 10], **{a: [1, "x"] for a in PRESCOOP}}).encode(), "not a number"),

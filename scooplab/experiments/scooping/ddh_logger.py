@@ -164,6 +164,8 @@ def read(data: bytes, name: str, declared: dict[str, Any]) -> Imported:
     if unknown:
         notes.append(f"columns not imported (not the logger's): {', '.join(unknown)}")
     clocks = {"t": _clock("t", raw["t"])}
+    if len(clocks["t"]) < 2:
+        raise ImportProblem(f"{len(clocks['t'])} sample(s) on the clock t: a logged trial has at least 2")
     start_unix_s = None
     if layout == "samples" and clocks["t"][0] > 10**12:  # Unix ms: relative to the first sample, as display_log
         start_unix_s = float(clocks["t"][0]) / 1000.0
