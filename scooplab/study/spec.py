@@ -398,57 +398,11 @@ class _StudyValidator(_Validator):
         return ref
 
     def trace_reference(self, tab: dict, protocol: Protocol) -> Reference:
-        """`source = "traces"`: imported trials, channels with spreads, fit globs (`trace_reference`)."""
+        """`source = "traces"`: imported trials, channels with spreads, fit globs (`trace_reference.from_table`)."""
         from scooplab.study import trace_reference as tr
 
-        self.known_keys(tab, "reference", ("source", "run", "channels", "fit", "window", "align", "ignore"))
-        run = tab.get("run")
-        if not isinstance(run, str) or not run or "\x00" in run:
-            self.fail("reference.run", "expected the run directory of the imported logs (a path)", "reference")
-        run = str(Path(run).resolve())  # as `scooplab import -o` named it: relative to the working directory
-        channels = tab.get("channels")
-        if not isinstance(channels, dict) or not channels or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and finite_number(v) and v > 0
-                for v in channels.values()):
-            self.fail("reference.channels", "expected { series = spread, ... }: each a positive number in the "
-                      "series' unit (e.g. \"L0 angle\" = 2.0)", "reference")
-        fit = tab.get("fit")
-        if not (isinstance(fit, list) and fit and all(isinstance(f, dict) and set(f) == {"source"} for f in fit)):
-            self.fail("reference.fit", 'expected [{ source = ["GLOB", ...] }]: the fit logs by their --source '
-                      "labels; every other log is held out", "reference")
-        sources = [[f["source"]] if isinstance(f["source"], str) else f["source"] for f in fit]
-        if not all(isinstance(s, list) and s and all(isinstance(g, str) and g for g in s) for s in sources):
-            self.fail("reference.fit", "each source filter is a glob string or a list of them", "reference")
-        globs = tuple(g for s in sources for g in s)
-        window = tab.get("window", [-0.05, 0.4])
-        if not (isinstance(window, list) and len(window) == 2 and all(
-                isinstance(w, (int, float)) and not isinstance(w, bool) and finite_number(w) for w in window)
-                and window[0] < window[1]):
-            self.fail("reference.window", "expected [T0, T1] in s, T0 < T1", "reference")
-        align = tab.get("align", "collision_detected")
-        if not isinstance(align, str) or not align:
-            self.fail("reference.align", "expected an event kind, e.g. \"collision_detected\"", "reference")
-        ignore = []
-        if not isinstance(tab.get("ignore", []), list):
-            self.fail("reference.ignore", 'expected [{ source = "GLOB", series = ["name", ...] }, ...]', "reference")
-        for i, item in enumerate(tab.get("ignore", [])):
-            if not (isinstance(item, dict) and set(item) == {"source", "series"} and isinstance(item["source"], str)
-                    and isinstance(item["series"], list) and all(isinstance(x, str) for x in item["series"])):
-                self.fail("reference.ignore", 'expected [{ source = "GLOB", series = ["name", ...] }, ...]',
-                          "reference", i)
-            ignore.append((item["source"], tuple(item["series"])))
-        ref = tr.TraceReference(run=run, channels=tuple((str(k), float(v)) for k, v in channels.items()),
-                                fit=globs, window=(float(window[0]), float(window[1])), align=align,
-                                ignore=tuple(ignore))
-        try:
-            fit_logs, _held = tr.logs(ref)
-        except tr.TraceReferenceError as e:
-            self.fail("reference.run", str(e), "reference")
-        unknown = sorted({k for k, _ in ref.channels} - {k for t in fit_logs for k in t.series})
-        if unknown:
-            self.fail("reference.channels", f"no fit log has the series {', '.join(unknown)} (scooplab traces "
-                      "names them)", "reference")
-        return Reference("traces", tuple({"source": g} for g in globs), ref)
+        ref = tr.from_table(self, tab)
+        return Reference("traces", tuple({"source": g} for g in ref.fit), ref)
 
 
 def _selected_combinations(spec: StudySpec) -> list[dict[str, Any]]:
