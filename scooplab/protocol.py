@@ -7,7 +7,7 @@ expected.
 
 Tables:
     [protocol]   name, paper ("A", "B" or ""), scene, seed, description
-    [physics]    timestep_s, control_timestep_s, solver_iterations, gravity_m_s2
+    [physics]    timestep_s, control_timestep_s, solver_iterations, gravity_m_s2, friction
     [defaults]   any declared parameter, for every trial
     [noise]      parameter = { normal = [mean, sd] } | { uniform = [low, high] }, drawn per trial from the
                  trial's own seed and clipped to the parameter's declared range

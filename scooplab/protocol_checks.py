@@ -236,7 +236,8 @@ class _Validator:
         spec = {"timestep_s": Param(0.001, "", lo=1e-5, hi=0.1),
                 "control_timestep_s": Param(0.002, "", lo=1e-5, hi=1.0),
                 "solver_iterations": Param(20, "", lo=1, hi=1000),
-                "gravity_m_s2": Param(9.81, "", lo=0.0, hi=100.0)}
+                "gravity_m_s2": Param(9.81, "", lo=0.0, hi=100.0),
+                "friction": Param("cone", "", choices=("cone", "pyramid"))}
         self.values(tab, spec, "physics")
         phys = PhysicsSpec(**{k: tab.get(k, p.default) for k, p in spec.items()})
         ratio = phys.control_timestep_s / phys.timestep_s

@@ -100,6 +100,7 @@ def test_syntax_error_has_line(write_protocol):
     ("", "missing the [protocol] table"),
     (GOOD.replace("[[conditions]]", "[[nothing]]", 1), "unknown table"),
     (GOOD + "\n[physics]\ntimestep_s = 0.001\ncontrol_timestep_s = 0.0015\n", "whole multiple"),
+    (GOOD + '\n[physics]\nfriction = "ice"\n', "physics.friction"),
     (GOOD + '[[conditions]]\ncontroller = "reactive"\noffset_mm = 0.0\n', "appears twice"),
     (GOOD.replace("repetitions = 4", "repetitions = 100000\nball_speed_m_s = [" + "1.0," * 30 + "1.0]"),
      "more than"),

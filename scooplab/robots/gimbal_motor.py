@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import math
 
+from scooplab.robots.axis_law import gimbal_torque
+
 
 def torque_from_voltage_limit(voltage_lim_v: float, motor_torque_constant: float, phase_resistance_ohm: float) -> float:
     """Stall torque (Nm) of a voltage-driven (gimbal-mode) motor: ``Kt * V / R``; back-EMF lowers it when moving.
@@ -37,9 +39,8 @@ def gimbal_shaft_torque(torque_cmd: float, vel_turns_s: float, *, board_torque_c
         voltage_lim_v: voltage clamp, V (``effective_current_lim``).
         back_emf: include the back-EMF term.
     """
-    v_q = min(max(torque_cmd / board_torque_constant, -voltage_lim_v), voltage_lim_v)
-    v_bemf = (2.0 / 3.0) * motor_torque_constant * vel_turns_s * 2.0 * math.pi if back_emf else 0.0
-    return motor_torque_constant * (v_q - v_bemf) / phase_resistance_ohm
+    return float(gimbal_torque(float(torque_cmd), float(vel_turns_s), board_torque_constant, motor_torque_constant,
+                               phase_resistance_ohm, voltage_lim_v, back_emf))
 
 
 def velocity_loop_sample_factor(vel_gain: float, inertia_kg_m2: float, dt: float, torque_scale: float = 1.0) -> float:

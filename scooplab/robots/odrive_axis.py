@@ -2,7 +2,8 @@
 
 Shared by the PyBullet model of paper A's direct-drive hand (one :class:`AxisController` per motor) and by
 the ODrive ASCII-protocol emulator, so that the simulated hand and the rig run the same control law on the
-same configuration values. Imports only ``math`` and ``dataclasses``: no simulator, no ``odrive`` package.
+same configuration values. No simulator, no ``odrive`` package: the law is compiled (numba) in
+``scooplab.robots.axis_law``, on the state and configuration rows this class keeps.
 
 Sources followed (``odriverobotics/ODrive``, tags ``fw-v0.5.1`` and ``fw-v0.5.2``, whose controller code is
 identical in everything modelled here; the authors' saved board file has the 0.5.1/0.5.2 key
@@ -107,6 +108,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import numpy as np
+
+from scooplab.robots import axis_law as L
 from scooplab.robots.gimbal_motor import gimbal_shaft_torque
 
 # --- Firmware constants ------------------------------------------------------------------------------------
@@ -236,6 +240,17 @@ class AxisConfig:
         return min(max(self.effective_current_lim * self.torque_constant, 0.0), self.torque_lim)
 
 
+def _state(index: int, doc: str, read_only: bool = False) -> property:
+    """A property on one value of an `AxisController`'s state row (`axis_law.X_*`)."""
+    def get(self) -> float:
+        return float(self._x[index])
+
+    def put(self, value: float) -> None:
+        self._x[index] = float(value)
+
+    return property(get, None if read_only else put, doc=doc)
+
+
 class AxisController:
     """One ODrive axis controller (``Controller::update``) called every ``dt`` seconds.
 
@@ -243,28 +258,32 @@ class AxisController:
         config: the axis configuration; copied, so axes never share gains by accident.
         dt: the period between :meth:`update` calls, s (the physics or emulator tick, e.g. 1e-3). The input
             filter is sub-stepped at ``config.control_rate_hz`` (``substeps = max(1, round(dt * rate))``).
+        state, packed: optional float64 rows (``axis_law.N_X``, ``axis_law.N_C`` values) to keep the state and the
+            packed configuration in, e.g. rows of a hand's arrays that `axis_law.axes_step` advances for all its
+            axes at once; by default the controller's own.
 
     Use: ``reset(pos)`` when arming, ``set_input_pos`` / ``set_gains`` / ``set_bandwidth`` as the driver
     would, then each tick ``torque = update(pos_estimate, vel_estimate)``; the shaft torque to apply in a
     simulation is ``shaft_torque(vel)`` (equal to ``torque`` unless ``config.phase_resistance_ohm`` is set).
     After an error (overspeed) the axis is idle: :meth:`update` returns 0 until :meth:`reset`.
+    The law itself is `scooplab.robots.axis_law` (compiled); this class keeps its state there.
     """
 
-    def __init__(self, config: AxisConfig | None = None, dt: float = 1e-3):
+    def __init__(self, config: AxisConfig | None = None, dt: float = 1e-3, state=None, packed=None):
         if not dt > 0:
             raise ValueError(f"dt must be > 0 s, got {dt!r}")
         self.config = replace(config) if config is not None else AxisConfig()
         self.dt = float(dt)
         self.substeps = max(1, round(self.dt * self.config.control_rate_hz))
         self._h = self.dt / self.substeps
+        self._x = state if state is not None else np.zeros(L.N_X)
+        self._c = packed if packed is not None else np.zeros(L.N_C)
         self._filter_bw_cached: float | None = None
         self.input_filter_kp = 0.0
         self.input_filter_ki = 0.0
         self.update_filter_gains()
-        self.input_pos = 0.0
         self.input_vel = 0.0
         self.input_torque = 0.0
-        self.error = CONTROLLER_ERROR_NONE
         self.idle = False
         self.reset(0.0)
 
@@ -275,13 +294,11 @@ class AxisController:
         The velocity and torque set points and the integrator start at 0; ``input_vel`` and ``input_torque``
         keep their values, as on the board.
         """
-        self._pos_setpoint = float(pos_estimate)
-        self._vel_setpoint = 0.0
-        self._torque_setpoint = 0.0
-        self._vel_integrator_torque = 0.0
-        self.input_pos = float(pos_estimate)
-        self._vel_des = 0.0
-        self._torque_output = 0.0
+        x = self._x
+        x[L.X_POS_SP] = float(pos_estimate)
+        x[L.X_VEL_SP] = x[L.X_TORQUE_SP] = x[L.X_VEL_INT] = 0.0
+        x[L.X_INPUT_POS] = float(pos_estimate)
+        x[L.X_VEL_DES] = x[L.X_TORQUE_OUT] = 0.0
         self.limited = False
         self.error = CONTROLLER_ERROR_NONE
 
@@ -297,7 +314,7 @@ class AxisController:
     # --- commands (what the driver writes) -------------------------------------------------------------------
     def set_input_pos(self, turns: float) -> None:
         """``axisN.controller.input_pos`` (turns)."""
-        self.input_pos = float(turns)
+        self._x[L.X_INPUT_POS] = float(turns)
 
     def set_input_vel(self, turns_s: float) -> None:
         """``axisN.controller.input_vel`` (turns/s): velocity feed-forward (target velocity of the filter)."""
@@ -336,36 +353,70 @@ class AxisController:
     def clear_errors(self) -> None:
         self.error = CONTROLLER_ERROR_NONE
 
-    # --- state --------------------------------------------------------------------------------------------
-    @property
-    def pos_setpoint(self) -> float:
-        """Filtered position set point, turns (``controller.pos_setpoint``)."""
-        return self._pos_setpoint
+    def pack_config(self) -> np.ndarray:
+        """Write the configuration (filter gains refreshed if the bandwidth changed) into the packed row the
+        kernels read (`axis_law.C_*`), and return it. `update` does it each call; a caller that runs the kernels
+        itself (`axis_law.axes_step`) calls it after changing the configuration."""
+        cfg, c = self.config, self._c
+        if cfg.input_filter_bandwidth != self._filter_bw_cached:
+            self.update_filter_gains()
+        c[L.C_INPUT_MODE] = L.INPUT_MODE_CODES.get(cfg.input_mode, -1.0)
+        c[L.C_RANK] = _CONTROL_RANK[cfg.control_mode]
+        c[L.C_SUBSTEPS], c[L.C_H], c[L.C_DT] = self.substeps, self._h, self.dt
+        c[L.C_FILTER_KP], c[L.C_FILTER_KI], c[L.C_INERTIA] = self.input_filter_kp, self.input_filter_ki, cfg.inertia
+        c[L.C_POS_GAIN], c[L.C_VEL_GAIN], c[L.C_VEL_INT_GAIN] = cfg.pos_gain, cfg.vel_gain, cfg.vel_integrator_gain
+        c[L.C_VEL_LIMIT], c[L.C_VEL_LIMIT_TOL] = cfg.vel_limit, cfg.vel_limit_tolerance
+        c[L.C_ENABLE_VEL_LIMIT] = bool(cfg.enable_vel_limit)
+        c[L.C_ENABLE_CM_VEL_LIMIT] = bool(cfg.enable_current_mode_vel_limit)
+        c[L.C_ENABLE_OVERSPEED] = bool(cfg.enable_overspeed_error)
+        c[L.C_MAX_TORQUE], c[L.C_VEL_INT_LIMIT] = cfg.max_torque_nm, cfg.vel_integrator_limit
+        c[L.C_DECAY] = INTEGRATOR_DECAY_PER_TICK ** self.substeps
+        gimbal = cfg.phase_resistance_ohm is not None and cfg.motor_type == "GIMBAL"
+        c[L.C_GIMBAL_MODEL] = gimbal
+        c[L.C_BOARD_KT] = cfg.torque_constant
+        c[L.C_MOTOR_KT] = cfg.torque_constant if cfg.motor_torque_constant is None else cfg.motor_torque_constant
+        c[L.C_RESISTANCE] = cfg.phase_resistance_ohm if gimbal else 1.0
+        c[L.C_VOLTAGE_LIM] = cfg.effective_current_lim
+        return c
+
+    # --- state (rows of the kernels' arrays) ---------------------------------------------------------------
+    input_pos = _state(L.X_INPUT_POS, "``axisN.controller.input_pos``, turns")
+    input_vel = _state(L.X_INPUT_VEL, "``axisN.controller.input_vel``, turns/s")
+    input_torque = _state(L.X_INPUT_TORQUE, "``axisN.controller.input_torque``, Nm")
+    pos_setpoint = _state(L.X_POS_SP, "Filtered position set point, turns (``controller.pos_setpoint``)", True)
+    vel_setpoint = _state(L.X_VEL_SP, "Velocity set point (feed-forward from the filter), turns/s", True)
+    torque_setpoint = _state(L.X_TORQUE_SP, "Torque feed-forward, Nm (``accel * inertia`` in POS_FILTER)", True)
+    vel_integrator_torque = _state(L.X_VEL_INT, "Velocity integrator, Nm (``controller.vel_integrator_torque``)",
+                                   True)
+    vel_des = _state(L.X_VEL_DES, "Last velocity demand after the position loop and the vel_limit clamp, turns/s",
+                     True)
+    torque_output = _state(L.X_TORQUE_OUT, "Last torque command, Nm (what :meth:`update` returned)", True)
 
     @property
-    def vel_setpoint(self) -> float:
-        """Velocity set point (feed-forward from the filter), turns/s (``controller.vel_setpoint``)."""
-        return self._vel_setpoint
+    def error(self) -> int:
+        """Controller error flags (``CONTROLLER_ERROR_*``)."""
+        return int(self._x[L.X_ERROR])
+
+    @error.setter
+    def error(self, value: int) -> None:
+        self._x[L.X_ERROR] = float(value)
 
     @property
-    def torque_setpoint(self) -> float:
-        """Torque feed-forward, Nm (``controller.torque_setpoint``; ``accel * inertia`` in POS_FILTER)."""
-        return self._torque_setpoint
+    def idle(self) -> bool:
+        return bool(self._x[L.X_IDLE])
+
+    @idle.setter
+    def idle(self, value: bool) -> None:
+        self._x[L.X_IDLE] = float(bool(value))
 
     @property
-    def vel_integrator_torque(self) -> float:
-        """Velocity integrator, Nm (``controller.vel_integrator_torque``)."""
-        return self._vel_integrator_torque
+    def limited(self) -> bool:
+        """Whether the last command was torque-limited."""
+        return bool(self._x[L.X_LIMITED])
 
-    @property
-    def vel_des(self) -> float:
-        """Last velocity demand after the position loop and the vel_limit clamp, turns/s (firmware-internal)."""
-        return self._vel_des
-
-    @property
-    def torque_output(self) -> float:
-        """Last torque command, Nm (what :meth:`update` returned)."""
-        return self._torque_output
+    @limited.setter
+    def limited(self, value: bool) -> None:
+        self._x[L.X_LIMITED] = float(bool(value))
 
     @property
     def filter_bandwidth(self) -> float:
@@ -380,76 +431,7 @@ class AxisController:
             pos_estimate: encoder position estimate, turns.
             vel_estimate: encoder velocity estimate, turns/s.
         """
-        cfg = self.config
-        if self.error or self.idle:
-            self._torque_output = 0.0
-            return 0.0
-        if cfg.input_filter_bandwidth != self._filter_bw_cached:
-            self.update_filter_gains()
-
-        # Update inputs (controller.cpp, "switch (config_.input_mode)").
-        if cfg.input_mode == "PASSTHROUGH":
-            self._pos_setpoint = self.input_pos
-            self._vel_setpoint = self.input_vel
-            self._torque_setpoint = self.input_torque
-        elif cfg.input_mode == "POS_FILTER":
-            kp, ki, h = self.input_filter_kp, self.input_filter_ki, self._h
-            pos, vel, accel = self._pos_setpoint, self._vel_setpoint, 0.0
-            for _ in range(self.substeps):
-                accel = kp * (self.input_pos - pos) + ki * (self.input_vel - vel)
-                vel += h * accel
-                pos += h * vel
-            self._pos_setpoint, self._vel_setpoint = pos, vel
-            self._torque_setpoint = accel * cfg.inertia
-        elif cfg.input_mode != "INACTIVE":
-            self.error |= CONTROLLER_ERROR_INVALID_INPUT_MODE
-            self._torque_output = 0.0
-            return 0.0
-
-        rank = _CONTROL_RANK[cfg.control_mode]
-        # Position control.
-        vel_des = self._vel_setpoint
-        if rank >= _RANK_POSITION:
-            vel_des += cfg.pos_gain * (self._pos_setpoint - pos_estimate)
-        # Velocity limiting.
-        if cfg.enable_vel_limit:
-            vel_des = min(max(vel_des, -cfg.vel_limit), cfg.vel_limit)
-        self._vel_des = vel_des
-        # Overspeed fault (the axis then goes idle).
-        if cfg.enable_overspeed_error and abs(vel_estimate) > cfg.vel_limit_tolerance * cfg.vel_limit:
-            self.error |= CONTROLLER_ERROR_OVERSPEED
-            self._torque_output = 0.0
-            return 0.0
-
-        # Velocity control: P term plus the integrator's previous value, before limiting.
-        torque = self._torque_setpoint
-        v_err = 0.0
-        if rank >= _RANK_VELOCITY:
-            v_err = vel_des - vel_estimate
-            torque += cfg.vel_gain * v_err + self._vel_integrator_torque
-        # Velocity limiting in current (torque) mode: limitVel.
-        if rank < _RANK_VELOCITY and cfg.enable_current_mode_vel_limit:
-            t_max = (cfg.vel_limit - vel_estimate) * cfg.vel_gain
-            t_min = (-cfg.vel_limit - vel_estimate) * cfg.vel_gain
-            torque = min(max(torque, t_min), t_max)
-        # Torque limiting.
-        t_lim = cfg.max_torque_nm
-        limited = abs(torque) > t_lim
-        if limited:
-            torque = math.copysign(t_lim, torque)
-        self.limited = limited
-        # Velocity integrator (behaviour dependent on limiting).
-        if rank < _RANK_VELOCITY:
-            self._vel_integrator_torque = 0.0
-        elif limited:
-            self._vel_integrator_torque *= INTEGRATOR_DECAY_PER_TICK ** self.substeps
-        else:
-            self._vel_integrator_torque += cfg.vel_integrator_gain * self.dt * v_err
-        lim = cfg.vel_integrator_limit
-        self._vel_integrator_torque = min(max(self._vel_integrator_torque, -lim), lim)
-
-        self._torque_output = torque
-        return torque
+        return float(L.axis_update(self._x, self.pack_config(), float(pos_estimate), float(vel_estimate)))
 
     def shaft_torque(self, vel_turns_s: float, torque_cmd: float | None = None) -> float:
         """Shaft torque (Nm) produced by ``torque_cmd`` (default: the last command) at ``vel_turns_s``.
@@ -459,7 +441,7 @@ class AxisController:
         """
         if (self.idle or self.error) and torque_cmd is None:
             return 0.0  # idle (requested, or after an error): the PWM is off, the windings open
-        cmd = self._torque_output if torque_cmd is None else float(torque_cmd)
+        cmd = self.torque_output if torque_cmd is None else float(torque_cmd)
         cfg = self.config
         if cfg.phase_resistance_ohm is None or cfg.motor_type != "GIMBAL":
             return cmd

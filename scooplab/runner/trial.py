@@ -134,7 +134,7 @@ def trial_meta(protocol: Protocol, spec: TrialSpec, params: dict[str, Any], draw
         "control_timestep_s": dt, "physics_timestep_s": protocol.physics.timestep_s,
         "physics": {"timestep_s": protocol.physics.timestep_s, "control_timestep_s": dt,
                     "solver_iterations": protocol.physics.solver_iterations,
-                    "gravity_m_s2": protocol.physics.gravity_m_s2},
+                    "gravity_m_s2": protocol.physics.gravity_m_s2, "friction": protocol.physics.friction},
         "criterion": protocol.criterion, "n_ticks": tick + 1, "sim_time_s": tick * dt,
         **calibration, **provenance(),
     }

@@ -19,12 +19,20 @@ class PhysicsSpec:
         control_timestep_s: controller period, s; an integer multiple of timestep_s.
         solver_iterations: constraint solver iterations per step.
         gravity_m_s2: magnitude of gravity along -z.
+        friction: Coulomb friction in the contact solver: "cone" (PyBullet's default: the friction force's
+            magnitude bounded by mu N) or "pyramid" (each of the contact's two tangent directions bounded by mu N
+            on its own, as ODE does). Bullet takes the directions from the normal (`btPlaneSpace1`): for a normal
+            in a plane containing world z (as every contact of a planar mechanism whose plane is vertical), one is
+            the plane's normal, so friction within the plane has the same bound mu N in both; the pyramid allows
+            up to sqrt 2 mu N only where friction also acts across the plane. It solves about 1.8x faster
+            (measured on paper A's hand: 104 against 190 us a step).
     """
 
     timestep_s: float = 0.001
     control_timestep_s: float = 0.002
     solver_iterations: int = 20
     gravity_m_s2: float = 9.81
+    friction: str = "cone"
 
     @property
     def substeps(self) -> int:
@@ -88,6 +96,7 @@ def configure(client, spec: PhysicsSpec) -> None:
         numSolverIterations=spec.solver_iterations,
         numSubSteps=0,
         deterministicOverlappingPairs=1,
+        enableConeFriction=int(spec.friction == "cone"),
     )
     client.setGravity(0.0, 0.0, -spec.gravity_m_s2)
 

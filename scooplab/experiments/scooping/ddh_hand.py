@@ -30,7 +30,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from scooplab.experiments.scooping.ddh_hand_params import HAND_PARAMS  # noqa: F401 (declared there; re-exported)
+from scooplab.robots import axis_law as L
 from scooplab.robots import ddh
 from scooplab.robots import ddh_inertia as I
 from scooplab.robots.encoder_pll import EncoderPLL
@@ -180,21 +183,26 @@ class DDHHand:
         cfg = AxisConfig(phase_resistance_ohm=P["motor_phase_resistance_ohm"],
                          motor_torque_constant=P["motor_torque_constant_nm_a"],
                          vel_integrator_gain=P["vel_integrator_gain"])
-        self.axes = {a: AxisController(cfg, dt) for a in AXIS_ORDER}
+        # the four axes' state and configuration as rows of arrays that `axis_law.axes_step` advances in one call
+        n = len(AXIS_ORDER)
+        self._x, self._c = L.new_rows(n, L.N_X), L.new_rows(n, L.N_C)
+        self._e, self._ec = L.new_rows(n, L.N_E), L.new_rows(n, L.N_EC)
+        self.axes = {a: AxisController(cfg, dt, state=self._x[i], packed=self._c[i]) for i, a in enumerate(AXIS_ORDER)}
         self._dir = {a: ddh.MOTOR_DIR[a] for a in AXIS_ORDER}
         # turns = dir (theta - link_offset) / 360 + offset, inlined (ddh.turns_from_theta goes through numpy)
         self._cal = {a: (ddh.MOTOR_DIR[a], ddh.LINK_OFFSET_DEG[a], ddh.MOTOR_OFFSET_TURNS[a]) for a in AXIS_ORDER}
+        self._cal_rows = np.array([self._cal[a] for a in AXIS_ORDER], dtype=np.float64)
         pos, _ = self.motor_turns()
-        self.encoders = {a: EncoderPLL(dt) for a in AXIS_ORDER} if P["encoder_model"] == "pll" else None
+        self.encoders = ({a: EncoderPLL(dt, state=self._e[i], packed=self._ec[i]) for i, a in enumerate(AXIS_ORDER)}
+                         if P["encoder_model"] == "pll" else None)
         for a in AXIS_ORDER:
             self.axes[a].reset(pos[a])
+            self.axes[a].pack_config()
             if self.encoders is not None:
                 self.encoders[a].reset(pos[a])
         self.torque = dict.fromkeys(AXIS_ORDER, 0.0)
-        # per axis, what `step` needs at the physics rate, looked up once: (name, dir, link offset, turns
-        # offset, controller, encoder or None), in AXIS_ORDER
-        self._axis_steps = [(a, *self._cal[a], self.axes[a], self.encoders[a] if self.encoders else None)
-                            for a in AXIS_ORDER]
+        self._q, self._qd = np.zeros(n), np.zeros(n)
+        self._tau_shaft, self._tau_joint = np.zeros(n), np.zeros(n)
 
     # -- construction --------------------------------------------------------------------------------
     def _build(self, P, thetas_deg):
@@ -399,6 +407,7 @@ class DDHHand:
         ax.set_gains(pos_gain=pos_gain, vel_gain=vel_gain)
         if bandwidth != ax.config.input_filter_bandwidth:
             ax.set_bandwidth(bandwidth)
+        ax.pack_config()  # the compiled step reads the packed row
 
     def speedl(self, v, acc: float) -> None:
         """UR speedl: approach the TCP velocity v (m/s, world) at acceleration acc (m/s^2), both clamped."""
@@ -425,19 +434,13 @@ class DDHHand:
             torques = [self._dir[a] * tau for a, tau in zip(AXIS_ORDER, shaft_torques, strict=True)]
             p.setJointMotorControlArray(self.body, self._motor_list, p.TORQUE_CONTROL, forces=torques)
             return
-        torques = []
-        torque, degrees, two_pi = self.torque, math.degrees, 2.0 * math.pi
-        for (a, d, lo, off, ax, enc), st in zip(self._axis_steps, states[3:], strict=True):
-            turns = d * (degrees(st[0]) - lo) / 360.0 + off
-            vel = d * st[1] / two_pi
-            if enc is None:
-                ax.update(turns, vel)
-            else:
-                ax.update(*enc.update(turns))
-            tau = ax.shaft_torque(vel)
-            torque[a] = tau
-            torques.append(d * tau)
-        p.setJointMotorControlArray(self.body, self._motor_list, p.TORQUE_CONTROL, forces=torques)
+        q, qd = self._q, self._qd
+        for i, st in enumerate(states[3:]):
+            q[i], qd[i] = st[0], st[1]
+        L.axes_step(q, qd, self._cal_rows, self._x, self._c, self._e, self._ec, self.encoders is not None,
+                    self._tau_shaft, self._tau_joint)
+        self.torque.update(zip(AXIS_ORDER, self._tau_shaft.tolist(), strict=True))
+        p.setJointMotorControlArray(self.body, self._motor_list, p.TORQUE_CONTROL, forces=self._tau_joint.tolist())
 
     # -- truth and drawing ----------------------------------------------------------------------------------
     def digit_points(self) -> dict[str, tuple[tuple[float, float], tuple[float, float]]]:

@@ -1,0 +1,187 @@
+"""The ODrive 0.5 axis law as compiled kernels on flat float64 arrays: one axis's cascade (`axis_update`), its encoder
+PLL (`pll_update`), its gimbal shaft torque (`shaft_torque`), and all the hand's axes in one call per physics step
+(`axes_step`).
+
+This is the only implementation of the law: `odrive_axis.AxisController` and `encoder_pll.EncoderPLL` keep their
+state and configuration in these arrays and call these kernels; their docstrings give the firmware sources and
+the units (turns, turns/s, Nm, rad/s). Each kernel does the firmware's floating-point operations in the order the
+plain-Python model did them, so compiled (`scooplab.robots.jit`) and interpreted runs agree bit for bit (the golden
+logs replay).
+
+Array layouts (indices below): an axis's state ``x`` (`X_*`), its configuration ``c`` (`C_*`, packed by
+`AxisController.pack_config` from its `AxisConfig`), a PLL's state ``e`` (`E_*`) and configuration ``ec`` (`EC_*`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from scooplab.robots.jit import jit
+
+# axis state x
+X_POS_SP, X_VEL_SP, X_TORQUE_SP, X_VEL_INT = 0, 1, 2, 3        # set points (turns, turns/s, Nm), integrator (Nm)
+X_INPUT_POS, X_INPUT_VEL, X_INPUT_TORQUE = 4, 5, 6              # the driver's writes
+X_VEL_DES, X_TORQUE_OUT, X_LIMITED, X_ERROR, X_IDLE = 7, 8, 9, 10, 11
+N_X = 12
+# axis configuration c
+(C_INPUT_MODE, C_RANK, C_SUBSTEPS, C_H, C_DT, C_FILTER_KP, C_FILTER_KI, C_INERTIA, C_POS_GAIN, C_VEL_GAIN,
+ C_VEL_INT_GAIN, C_VEL_LIMIT, C_ENABLE_VEL_LIMIT, C_ENABLE_CM_VEL_LIMIT, C_ENABLE_OVERSPEED, C_VEL_LIMIT_TOL,
+ C_MAX_TORQUE, C_VEL_INT_LIMIT, C_DECAY, C_GIMBAL_MODEL, C_BOARD_KT, C_MOTOR_KT, C_RESISTANCE,
+ C_VOLTAGE_LIM) = range(24)
+N_C = 24
+INPUT_MODE_CODES = {"INACTIVE": 0.0, "PASSTHROUGH": 1.0, "POS_FILTER": 3.0}
+RANK_VELOCITY, RANK_POSITION = 2.0, 3.0
+ERROR_OVERSPEED, ERROR_INVALID_INPUT_MODE = 0x01, 0x02  # odrive-interface.yaml, ODrive.Controller.error
+# PLL state e and configuration ec
+E_LAST_TRUE, E_POS_COUNTS, E_VEL_COUNTS = 0, 1, 2
+N_E = 3
+EC_SUBSTEPS, EC_H, EC_CPR, EC_HKP, EC_HKI, EC_SNAP = range(6)
+N_EC = 6
+# DDHHand's per-axis calibration row: motor direction, link offset (deg), turns offset
+CAL_DIR, CAL_LINK_OFFSET_DEG, CAL_TURNS_OFFSET = 0, 1, 2
+
+_DEG_TO_RAD = math.pi / 180.0  # CPython's math.degrees is x / (pi / 180): the same division, not x * (180 / pi)
+_TWO_PI = 2.0 * math.pi
+
+
+@jit
+def axis_update(x, c, pos_estimate, vel_estimate):
+    """``Controller::update`` for one axis: advance ``x`` by ``c[C_DT]`` s; return the torque command, Nm.
+
+    Idle or in error: 0. Otherwise the input filter (sub-stepped), position and velocity loops, limits and
+    integrator of `odrive_axis` (its module docstring), on the estimates given (turns, turns/s).
+    """
+    if x[X_ERROR] != 0.0 or x[X_IDLE] != 0.0:
+        x[X_TORQUE_OUT] = 0.0
+        return 0.0
+    mode = c[C_INPUT_MODE]
+    if mode == 1.0:  # PASSTHROUGH
+        x[X_POS_SP] = x[X_INPUT_POS]
+        x[X_VEL_SP] = x[X_INPUT_VEL]
+        x[X_TORQUE_SP] = x[X_INPUT_TORQUE]
+    elif mode == 3.0:  # POS_FILTER
+        kp, ki, h = c[C_FILTER_KP], c[C_FILTER_KI], c[C_H]
+        pos, vel, accel = x[X_POS_SP], x[X_VEL_SP], 0.0
+        input_pos, input_vel = x[X_INPUT_POS], x[X_INPUT_VEL]
+        for _ in range(int(c[C_SUBSTEPS])):
+            accel = kp * (input_pos - pos) + ki * (input_vel - vel)
+            vel += h * accel
+            pos += h * vel
+        x[X_POS_SP], x[X_VEL_SP] = pos, vel
+        x[X_TORQUE_SP] = accel * c[C_INERTIA]
+    elif mode != 0.0:
+        x[X_ERROR] = float(int(x[X_ERROR]) | ERROR_INVALID_INPUT_MODE)
+        x[X_TORQUE_OUT] = 0.0
+        return 0.0
+
+    rank = c[C_RANK]
+    vel_des = x[X_VEL_SP]
+    if rank >= RANK_POSITION:
+        vel_des += c[C_POS_GAIN] * (x[X_POS_SP] - pos_estimate)
+    vel_limit = c[C_VEL_LIMIT]
+    if c[C_ENABLE_VEL_LIMIT] != 0.0:
+        vel_des = min(max(vel_des, -vel_limit), vel_limit)
+    x[X_VEL_DES] = vel_des
+    if c[C_ENABLE_OVERSPEED] != 0.0 and abs(vel_estimate) > c[C_VEL_LIMIT_TOL] * vel_limit:
+        x[X_ERROR] = float(int(x[X_ERROR]) | ERROR_OVERSPEED)
+        x[X_TORQUE_OUT] = 0.0
+        return 0.0
+
+    torque = x[X_TORQUE_SP]
+    v_err = 0.0
+    if rank >= RANK_VELOCITY:
+        v_err = vel_des - vel_estimate
+        torque += c[C_VEL_GAIN] * v_err + x[X_VEL_INT]
+    if rank < RANK_VELOCITY and c[C_ENABLE_CM_VEL_LIMIT] != 0.0:
+        t_max = (vel_limit - vel_estimate) * c[C_VEL_GAIN]
+        t_min = (-vel_limit - vel_estimate) * c[C_VEL_GAIN]
+        torque = min(max(torque, t_min), t_max)
+    t_lim = c[C_MAX_TORQUE]
+    limited = abs(torque) > t_lim
+    if limited:
+        torque = math.copysign(t_lim, torque)
+    x[X_LIMITED] = 1.0 if limited else 0.0
+    if rank < RANK_VELOCITY:
+        x[X_VEL_INT] = 0.0
+    elif limited:
+        x[X_VEL_INT] *= c[C_DECAY]
+    else:
+        x[X_VEL_INT] += c[C_VEL_INT_GAIN] * c[C_DT] * v_err
+    lim = c[C_VEL_INT_LIMIT]
+    x[X_VEL_INT] = min(max(x[X_VEL_INT], -lim), lim)
+    x[X_TORQUE_OUT] = torque
+    return torque
+
+
+@jit
+def gimbal_torque(torque_cmd, vel_turns_s, board_kt, motor_kt, resistance, voltage_lim, back_emf):
+    """Shaft torque, Nm, of a gimbal-mode axis (`gimbal_motor.gimbal_shaft_torque` documents the model)."""
+    v_q = min(max(torque_cmd / board_kt, -voltage_lim), voltage_lim)
+    v_bemf = (2.0 / 3.0) * motor_kt * vel_turns_s * 2.0 * math.pi if back_emf else 0.0
+    return motor_kt * (v_q - v_bemf) / resistance
+
+
+@jit
+def shaft_torque(x, c, vel_turns_s, torque_cmd):
+    """Shaft torque, Nm, from the command `torque_cmd` at `vel_turns_s`: the command itself, or the gimbal voltage
+    model when ``c[C_GIMBAL_MODEL]``."""
+    if c[C_GIMBAL_MODEL] == 0.0:
+        return torque_cmd
+    return gimbal_torque(torque_cmd, vel_turns_s, c[C_BOARD_KT], c[C_MOTOR_KT], c[C_RESISTANCE], c[C_VOLTAGE_LIM],
+                         True)
+
+
+@jit
+def pll_update(e, ec, pos_turns):
+    """``Encoder::update`` over one period: interpolate the true position (turns) over the ticks, quantise, run
+    the PLL (`encoder_pll.EncoderPLL`); update ``e``."""
+    n = int(ec[EC_SUBSTEPS])
+    h, cpr, hkp, hki, snap = ec[EC_H], ec[EC_CPR], ec[EC_HKP], ec[EC_HKI], ec[EC_SNAP]
+    start, end = e[E_LAST_TRUE], pos_turns
+    span = end - start
+    pos, vel = e[E_POS_COUNTS], e[E_VEL_COUNTS]
+    for i in range(1, n + 1):
+        count = math.floor((start + span * i / n) * cpr)
+        pos += h * vel
+        delta = count - math.floor(pos)
+        pos += hkp * delta
+        vel += hki * delta
+        if abs(vel) < snap:
+            vel = 0.0
+    e[E_POS_COUNTS], e[E_VEL_COUNTS], e[E_LAST_TRUE] = pos, vel, end
+
+
+@jit
+def axes_step(q_rad, qd_rad_s, cal, x, c, e, ec, use_pll, tau_shaft, tau_joint):
+    """All axes of a hand for one physics step, in one call.
+
+    Args:
+        q_rad, qd_rad_s: each motor joint's angle (rad) and speed (rad/s), the simulator's.
+        cal: per axis (`CAL_*`) the direction, link offset (deg) and turns offset: turns = dir (deg - offset) /
+            360 + turns offset (``scooplab.robots.ddh``).
+        x, c: per axis (rows) the state and configuration; e, ec: per axis the PLL's, read when `use_pll`.
+        tau_shaft, tau_joint: out: per axis the shaft torque (Nm, motor direction) and the joint torque (Nm).
+    """
+    for i in range(q_rad.shape[0]):
+        d = cal[i, CAL_DIR]
+        turns = d * (q_rad[i] / _DEG_TO_RAD - cal[i, CAL_LINK_OFFSET_DEG]) / 360.0 + cal[i, CAL_TURNS_OFFSET]
+        vel = d * qd_rad_s[i] / _TWO_PI
+        xi, ci = x[i], c[i]
+        if use_pll:
+            pll_update(e[i], ec[i], turns)
+            cpr = ec[i, EC_CPR]
+            axis_update(xi, ci, e[i, E_POS_COUNTS] / cpr, e[i, E_VEL_COUNTS] / cpr)
+        else:
+            axis_update(xi, ci, turns, vel)
+        tau = 0.0
+        if xi[X_IDLE] == 0.0 and xi[X_ERROR] == 0.0:  # idle or in error: the PWM is off
+            tau = shaft_torque(xi, ci, vel, xi[X_TORQUE_OUT])
+        tau_shaft[i] = tau
+        tau_joint[i] = d * tau
+
+
+def new_rows(n: int, width: int) -> np.ndarray:
+    """Zeroed rows for `n` axes (state or configuration of `width` values)."""
+    return np.zeros((n, width), dtype=np.float64)
