@@ -9,7 +9,11 @@ code with their own shipped protocols and default outputs. Workloads, each run b
 into a fresh directory:
 
 * paper B: its protocols/tactile/table1.toml at one repetition per condition (156 trials), -j 1 and -j 2;
-* paper A: its full protocols/scooping/table1.toml, -j 1 and -j 2.
+* paper A: its full protocols/scooping/table1.toml, -j 1 and -j 2;
+* HEAD's logging overhead: 60 paper B trials in-process, without writing and then writing their MCAP files.
+
+Before timing, each build runs paper A's smoke protocol once (numba compiles HEAD's axis law on first use and caches
+it, as after a user's first run).
 
 Per round, every workload runs once per build, the builds alternating (REF first in even rounds); the faster of
 each build's rounds is kept. Printed and written to --out: each time, the ratio HEAD / REF beside its goal, and
@@ -33,6 +37,30 @@ ROOT = Path(__file__).resolve().parents[1]
 REF = "ef676b0"
 GOALS = {("B", 2): 0.45, ("A", 2): 0.53}  # HEAD / REF time, at -j 2 (issue 24)
 EFFICIENCY_GOAL = 0.9
+LOGGING_GOAL = 0.10  # MCAP writing against logging off, paper B (issue 11)
+LOGGING_TRIALS = 60
+# HEAD's logging overhead, in HEAD's own environment: the first LOGGING_TRIALS of paper B's table1 in-process (one
+# warm-up trial first), timed without writing, then their MCAP files written (what `scooplab run` adds per trial)
+LOGGING_CODE = """
+import sys, tempfile, time
+from pathlib import Path
+from scooplab.cli import embedded_protocol
+from scooplab.log.mcap_io import write_trial
+from scooplab.protocol import load
+from scooplab.runner.trial import run_trial
+table1 = load(embedded_protocol("tactile/table1.toml"))
+specs = table1.trials(reps=1)[::2][:int(sys.argv[1])]
+run_trial(table1, specs[0])
+t0 = time.perf_counter()
+logs = [run_trial(table1, s) for s in specs]
+t_off = time.perf_counter() - t0
+with tempfile.TemporaryDirectory() as tmp:
+    t0 = time.perf_counter()
+    for lg in logs:
+        write_trial(Path(tmp) / (lg.trial_id + ".mcap"), lg)
+    t_mcap = time.perf_counter() - t0
+print(t_off, t_mcap)
+"""
 WORKLOADS = {"B": ("tactile/table1.toml", ["--reps", "1"]), "A": ("scooping/table1.toml", [])}
 
 
@@ -69,6 +97,19 @@ def time_run(exe: Path, protocol: str, extra: list[str], workers: int, out: Path
     return time.perf_counter() - t0
 
 
+def warm(exe: Path, tmp: Path) -> None:
+    """Run paper A's smoke protocol once: numba compiles the axis law on first use and caches it in the build's
+    environment, as on a user's machine after the first run."""
+    time_run(exe, protocol_of(exe, "scooping/smoke.toml"), ["--reps", "1"], 1, tmp / f"warm-{exe.parent.parent.name}")
+
+
+def logging_overhead(exe: Path) -> tuple[float, float]:
+    """(seconds without writing, seconds writing the MCAP files) of LOGGING_TRIALS paper B trials, in-process."""
+    out = subprocess.run([str(exe.parent / "python"), "-c", LOGGING_CODE, str(LOGGING_TRIALS)], capture_output=True,
+                         text=True, check=True, cwd=exe.parent).stdout.split()
+    return float(out[0]), float(out[1])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("ref", nargs="?", default=REF)
@@ -84,6 +125,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="scooplab-ab-") as tmp:
         tmp = Path(tmp)
         exes = {args.ref: build(args.ref, tmp), head: build(head, tmp)}
+        for exe in exes.values():
+            warm(exe, tmp)
         best: dict[tuple[str, str, int], float] = {}
         for rnd in range(args.rounds):
             for paper in papers:
@@ -98,6 +141,7 @@ def main() -> None:
                               flush=True)
                         key = (rev, paper, workers)
                         best[key] = min(best.get(key, t), t)
+        logging = min((logging_overhead(exes[head]) for _ in range(args.rounds)), key=lambda r: r[1] / r[0])
     lines = [f"scooplab A/B: HEAD {head} against {args.ref}, the faster of {args.rounds} interleaved rounds, "
              f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}{mark}"]
     for paper in papers:
@@ -110,6 +154,10 @@ def main() -> None:
         eff = best[(head, paper, 1)] / (2 * best[(head, paper, 2)])
         lines.append(f"paper {paper} 2-worker efficiency (HEAD): {eff:.2f}  goal >= {EFFICIENCY_GOAL}: "
                      f"{'met' if eff >= EFFICIENCY_GOAL else 'NOT met'}{mark}")
+    over = logging[1] / logging[0]
+    lines.append(f"logging overhead (HEAD, {LOGGING_TRIALS} paper B trials in-process): {logging[0]:.1f} s without "
+                 f"writing, +{logging[1]:.2f} s writing MCAP = {100 * over:.1f} %  goal <= {100 * LOGGING_GOAL:.0f} %: "
+                 f"{'met' if over <= LOGGING_GOAL else 'NOT met'}{mark}")
     lines += [f"paper {p}: not run (--only)" for p in ("B", "A") if p not in papers]
     text = "\n".join(lines) + "\n"
     print(text)

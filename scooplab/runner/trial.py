@@ -12,6 +12,7 @@ predecessors (checked by the determinism tests and `replay --resim`).
 
 from __future__ import annotations
 
+import gc
 import time
 import traceback
 from typing import Any
@@ -54,7 +55,21 @@ def run_trial(protocol: Protocol, spec: TrialSpec, live=None) -> TrialLog:
     """Run one trial and return its complete log (outcome "error" with the reason if anything failed).
 
     `live`: a `scooplab.log.rerun_live.LiveStream` that also gets every row and event as the trial runs (the
-    caller ends its recording with ``live.done(log)``); None records with the plain Recorder alone."""
+    caller ends its recording with ``live.done(log)``); None records with the plain Recorder alone.
+
+    Python's cyclic garbage collector is paused for the trial: the tick loop makes no reference cycles, only
+    short-lived tuples (the simulator's replies) and the recorder's long-lived rows, which the collector would
+    otherwise re-scan over and over (~3 % of a paper A trial)."""
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        return _run_trial(protocol, spec, live)
+    finally:
+        if paused:
+            gc.enable()
+
+
+def _run_trial(protocol: Protocol, spec: TrialSpec, live) -> TrialLog:
     wall0 = time.perf_counter()
     params, drawn, rng = trial_params(protocol, spec)
     dt = protocol.physics.control_timestep_s
