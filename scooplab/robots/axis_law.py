@@ -182,6 +182,28 @@ def axes_step(q_rad, qd_rad_s, cal, x, c, e, ec, use_pll, tau_shaft, tau_joint):
         tau_joint[i] = d * tau
 
 
+_warm = False
+
+
+def warm() -> None:
+    """Load the compiled kernels now (from numba's cache, or compiling them once), with the argument types they are
+    called with: a real-time loop (the rig's emulator answers within ~100 ms) must not stall on a first call.
+    Idempotent; `AxisController` calls it when it is made."""
+    global _warm
+    if _warm:
+        return
+    x, c, e, ec = new_rows(1, N_X), new_rows(1, N_C), new_rows(1, N_E), new_rows(1, N_EC)
+    c[0, C_SUBSTEPS] = ec[0, EC_SUBSTEPS] = ec[0, EC_CPR] = 1.0
+    c[0, C_BOARD_KT] = c[0, C_RESISTANCE] = 1.0
+    axis_update(x[0], c[0], 0.0, 0.0)
+    shaft_torque(x[0], c[0], 0.0, 0.0)
+    pll_update(e[0], ec[0], 0.0)
+    gimbal_torque(0.0, 0.0, 1.0, 1.0, 1.0, 1.0, True)
+    one = np.zeros(1)
+    axes_step(one, one, new_rows(1, 3), x, c, e, ec, True, np.zeros(1), np.zeros(1))
+    _warm = True
+
+
 def new_rows(n: int, width: int) -> np.ndarray:
     """Zeroed rows for `n` axes (state or configuration of `width` values)."""
     return np.zeros((n, width), dtype=np.float64)

@@ -272,6 +272,7 @@ class AxisController:
     def __init__(self, config: AxisConfig | None = None, dt: float = 1e-3, state=None, packed=None):
         if not dt > 0:
             raise ValueError(f"dt must be > 0 s, got {dt!r}")
+        L.warm()  # the compiled law loaded now, not on the first update of a real-time loop
         self.config = replace(config) if config is not None else AxisConfig()
         self.dt = float(dt)
         self.substeps = max(1, round(self.dt * self.config.control_rate_hz))

@@ -59,7 +59,7 @@ def run_trial(protocol: Protocol, spec: TrialSpec, live=None) -> TrialLog:
 
     Python's cyclic garbage collector is paused for the trial: the tick loop makes no reference cycles, only
     short-lived tuples (the simulator's replies) and the recorder's long-lived rows, which the collector would
-    otherwise re-scan over and over (~3 % of a paper A trial)."""
+    otherwise re-scan over and over (~3 % of a trial of the hand at 4 kHz)."""
     paused = gc.isenabled()
     gc.disable()
     try:

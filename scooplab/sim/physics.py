@@ -24,8 +24,8 @@ class PhysicsSpec:
             on its own, as ODE does). Bullet takes the directions from the normal (`btPlaneSpace1`): for a normal
             in a plane containing world z (as every contact of a planar mechanism whose plane is vertical), one is
             the plane's normal, so friction within the plane has the same bound mu N in both; the pyramid allows
-            up to sqrt 2 mu N only where friction also acts across the plane. It solves about 1.8x faster
-            (measured on paper A's hand: 104 against 190 us a step).
+            up to sqrt 2 mu N where friction also acts across the plane, and a sliding body then resists
+            sideways slip with up to mu N more than the cone allows. It solves faster (docs/protocols.md).
     """
 
     timestep_s: float = 0.001
