@@ -23,6 +23,11 @@ Table I, findings, figures and files written to RUN_DIR/report), measured in one
 
 plus, in this process, how the time splits: the index alone (cold and warm) and the report from the index.
 
+The report directory keeps what an unchanged run would only recompute: its figures are drawn again only when
+what they show changed (`scooplab.report.figure_cache`), and the exact tests' results are kept there so that
+scipy is not imported (`scooplab.report.stats_memo`). So "cold" and "warm" above keep RUN_DIR/report (the
+index is what they differ in); the split below also times the report with those removed (figures drawn).
+
 Usage: python bench/bench_report.py [DIR] [--rebuild] [-j N] [--repeat N]
 """
 
@@ -226,7 +231,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="warm and after-change timings: median of N")
     add_force_option(ap)
     args = ap.parse_args()
-    check_idle(args.force)
+    loaded = check_idle(args.force)  # '' on an idle machine, else the mark beside every figure
     run = build_run(args.dir, args.workers, args.rebuild)
     print(f"SYNTHETIC run (a timing bench, not a result): {N_TRIALS} trial files written by write_trial from "
           "real trials' channels, outcomes drawn at the recorded run's rates")
@@ -295,9 +300,15 @@ def main() -> None:
     df, _ = index.load_index(run)
     split["index, warm"] = time.perf_counter() - t0
     out = args.dir / "report-out"
+    from scooplab.report.figure_cache import CACHE_NAME as FIGURES_KEPT
+
+    (out / FIGURES_KEPT).unlink(missing_ok=True)
     t0 = time.perf_counter()
     tactile_report(df, out, "table")
-    split["report from the index (Table I, findings, figures, files)"] = time.perf_counter() - t0
+    split["report from the index (Table I, findings, figures drawn, files)"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    tactile_report(df, out, "table")
+    split["report from the index (Table I, findings, figures up to date, files)"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     tactile_report(df, None, "table")
     split["report from the index, no files (Table I, findings)"] = time.perf_counter() - t0
@@ -307,13 +318,13 @@ def main() -> None:
     print(f"\n`scooplab report RUN_DIR` over {N_TRIALS} trials, median of {rep} (wall s, ratio to warm; CPU s of the "
           f"process; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores at the end):")
     for k, v in res.items():
-        print(f"  {v:7.2f} s  x{v / warm:5.1f}  cpu {cpu[k]:6.2f} s  {k}")
+        print(f"  {v:7.2f} s  x{v / warm:5.1f}  cpu {cpu[k]:6.2f} s  {k}{loaded}")
     print("in this process (s):")
     for k, v in split.items():
-        print(f"  {v:7.2f} s  {k}")
+        print(f"  {v:7.2f} s  {k}{loaded}")
     cold = max(v for k, v in res.items() if k.startswith("cold (no index"))
     print(f"budgets: warm {warm:.2f} s <= 5 s: {'met' if warm <= 5 else 'NOT met'}; "
-          f"cold {cold:.2f} s <= 60 s: {'met' if cold <= 60 else 'NOT met'}")
+          f"cold {cold:.2f} s <= 60 s: {'met' if cold <= 60 else 'NOT met'}{loaded}")
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from . import render
+from .figure_cache import cached
 from .generic_figures import _is_number, _show, success_figures  # noqa: F401 (_show: re-exported)
 from .index import META_COLUMNS
 from .parts import Part
@@ -361,7 +362,7 @@ def generic_part(trials: pd.DataFrame, out_dir: Path | None, fmt: str = "table",
                              ("generic.tex", tex))
         (Path(out_dir) / "generic_fisher.csv").write_text(render.render_csv(tests), encoding="utf-8")
         (Path(out_dir) / "generic_reasons.csv").write_text(render.render_csv(reasons), encoding="utf-8")
-        success_figures(table, out_dir)
+        cached(out_dir, "generic", (table,), lambda: success_figures(table, out_dir), code_of=success_figures)
         files += [("generic_reasons.csv", "every failure reason per condition"),
                   ("generic_fisher.csv", "the Fisher tests")]
     text = "\n".join([title, "", head_c, render.render_text(conds, align=calign), notes]

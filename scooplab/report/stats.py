@@ -11,12 +11,22 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy import special as _special  # not scipy.stats: importing that costs ~1 s of every report
+
+from . import stats_memo
+
+# scipy is imported only to compute a result that neither this process nor the report directory has kept
+# (`scooplab.report.stats_memo`): scipy.stats costs ~1 s of a report, scipy.special ~0.4 s.
 
 if TYPE_CHECKING:
     import pandas as pd
 
 __all__ = ["wilson_interval", "chi2_2x2", "format_p", "significance_stars"]
+
+
+def _special():
+    from scipy import special
+
+    return special
 
 
 ALPHA = 0.05  # the significance level of every test a report marks
@@ -51,7 +61,8 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     _check_counts(successes, n)
     if n == 0:
         return (math.nan, math.nan)
-    z = float(_special.ndtri(1.0 - (1.0 - confidence) / 2.0))  # = scipy.stats.norm.ppf, bit for bit
+    q = 1.0 - (1.0 - confidence) / 2.0
+    (z,) = stats_memo.value("ndtri", (q,), lambda: (_special().ndtri(q),))  # = scipy.stats.norm.ppf, bit for bit
     p = successes / n
     z2 = z * z
     denom = 1.0 + z2 / n
@@ -99,7 +110,8 @@ def chi2_2x2(s1: int, n1: int, s2: int, n2: int, *, yates: bool = True) -> tuple
         diff = expected - observed
         observed = observed + np.minimum(0.5, np.abs(diff)) * np.sign(diff)
     chi2 = float(((observed - expected) ** 2 / expected).sum())
-    return (chi2, float(_special.chdtrc(1, chi2)))
+    (p,) = stats_memo.value("chdtrc1", (chi2,), lambda: (_special().chdtrc(1, chi2),))
+    return (chi2, p)
 
 
 def significance_stars(p: float) -> str:
@@ -139,9 +151,14 @@ def fisher_p(s1: int, n1: int, s2: int, n2: int) -> float:
     """Two-sided Fisher exact p of successes ``s1/n1`` vs ``s2/n2``; NaN when a group is empty."""
     if not n1 or not n2:
         return math.nan
-    from scipy import stats  # here: importing scipy.stats costs ~1 s, and most reports need no Fisher test
+    s1, n1, s2, n2 = int(s1), int(n1), int(s2), int(n2)
 
-    return float(stats.fisher_exact([[s1, n1 - s1], [s2, n2 - s2]])[1])
+    def compute() -> tuple[float]:
+        from scipy import stats
+
+        return (stats.fisher_exact([[s1, n1 - s1], [s2, n2 - s2]])[1],)
+
+    return stats_memo.value("fisher", (s1, n1, s2, n2), compute)[0]
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ import pandas as pd
 
 from scooplab import registry
 
-from . import render
+from . import render, stats_memo
 from .headline import headline, model_lines
 from .index import load_index
 from .parts import Part
@@ -115,10 +115,11 @@ def run_report(run_dir: str | Path, fmt: str = "table", out_dir: Path | None = N
         return RunReport(f"{run_dir}: no finished trials", 0, problems)
     run_name = run_dir.name
     model = "\n".join(model_lines(df))
-    parts = _paper_parts(df, out_dir, fmt, run_name, model)
-    from .generic import generic_part
+    with stats_memo.kept_in(out_dir):  # the tests' results of an earlier report: no scipy import when all kept
+        parts = _paper_parts(df, out_dir, fmt, run_name, model)
+        from .generic import generic_part
 
-    generic = generic_part(df, out_dir, fmt, run_name=run_name, model=model)
+        generic = generic_part(df, out_dir, fmt, run_name=run_name, model=model)
     head = headline(run_name, df, len(problems))
     if fmt == "csv":  # one CSV: the paper's table when the run is a paper's (the generic one is in out_dir)
         text = "\n\n".join(p.text for p in parts) if parts else generic.text

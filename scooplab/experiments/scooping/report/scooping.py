@@ -318,7 +318,9 @@ def _text(title: str, notes: str, sections, found) -> str:
 
 def _write(out_dir: Path, trials: pd.DataFrame, table: pd.DataFrame, md: str, tex: str, title: str, found,
            readings: pd.DataFrame, constants: pd.DataFrame) -> None:
-    from .scooping_figures import figures
+    from scooplab.report.figure_cache import cached
+
+    from .scooping_figures import figures, representative_trial
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -330,7 +332,9 @@ def _write(out_dir: Path, trials: pd.DataFrame, table: pd.DataFrame, md: str, te
     (out / "table1.tex").write_text(tex + "\n", encoding="utf-8")
     (out / "findings.md").write_text(
         f"# Findings: {title}\n\n" + render.render_findings(found, "md", details=True) + "\n", encoding="utf-8")
-    figures(trials, table, out)
+    # the timeline reads a trial's channels: the candidate trial files' stamps are part of the figures' key
+    cached(out, "scooping", (trials, table), lambda: figures(trials, table, out), code_of=figures,
+           modules=("scooplab.robots.ddh", "scooplab.log.mcap_io"), files=representative_trial(trials))
 
 
 FILES = [("table1.md", "Table I beside the paper, the paired comparisons, the interaction durations"),

@@ -30,6 +30,7 @@ from scooplab.experiments.tactile.report.reference import TACTILE_TABLE1_COLUMNS
 from scooplab.report import render
 from scooplab.report.calibration import is_fit, run_calibration, summary_line
 from scooplab.report.constants import evidence_line
+from scooplab.report.figure_cache import cached
 from scooplab.report.parts import Finding, Part
 from scooplab.report.stats import chi2_2x2
 
@@ -335,7 +336,7 @@ def tactile_part(
             f"# Findings: {title}\n\n" + render.render_findings(found, "md", details=True) + "\n",
             encoding="utf-8",
         )
-        figures(matching, out)
+        cached(out, "tactile", (matching,), lambda: figures(matching, out), code_of=figures)
     if fmt == "csv":
         text = render.render_csv(table)
     elif fmt == "md":
