@@ -10,7 +10,8 @@ into a fresh directory:
 
 * paper B: its protocols/tactile/table1.toml at one repetition per condition (156 trials), -j 1 and -j 2;
 * paper A: its full protocols/scooping/table1.toml, -j 1 and -j 2;
-* HEAD's logging overhead: 60 paper B trials in-process, without writing and then writing their MCAP files.
+* HEAD's logging overhead: 60 paper B trials in-process, without writing and then writing their MCAP files;
+* HEAD's `scooplab report` over bench/bench_report.py's synthetic 15,600-trial run (when built): cold and warm.
 
 Before timing, each build runs paper A's smoke protocol once (numba compiles HEAD's axis law on first use and caches
 it, as after a user's first run).
@@ -24,6 +25,7 @@ machine, the ratios much less, and neither holds beside other work.
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -38,6 +40,8 @@ REF = "ef676b0"
 GOALS = {("B", 2): 0.45, ("A", 2): 0.53}  # HEAD / REF time, at -j 2 (issue 24)
 EFFICIENCY_GOAL = 0.9
 LOGGING_GOAL = 0.10  # MCAP writing against logging off, paper B (issue 11)
+REPORT_RUN = Path("/tmp/scooplab-bench-report/run")  # bench/bench_report.py's synthetic 15,600-trial run
+REPORT_GOALS = {"cold": 60.0, "warm": 5.0}  # s, `scooplab report` over 15,600 trials (issue 24)
 LOGGING_TRIALS = 60
 # HEAD's logging overhead, in HEAD's own environment: the first LOGGING_TRIALS of paper B's table1 in-process (one
 # warm-up trial first), timed without writing, then their MCAP files written (what `scooplab run` adds per trial)
@@ -110,12 +114,44 @@ def logging_overhead(exe: Path) -> tuple[float, float]:
     return float(out[0]), float(out[1])
 
 
+def drop_os_cache() -> bool:
+    try:
+        os.sync()
+        with open("/proc/sys/vm/drop_caches", "w") as f:
+            f.write("3\n")
+        return True
+    except OSError:
+        return False
+
+
+def report_times(exe: Path, run: Path) -> dict[str, float]:
+    """HEAD's `scooplab report RUN` wall time: cold (no index cache, no kept figures or tests, the OS page cache
+    dropped when root) and warm (run again at once, the faster of two)."""
+    from scooplab.report.figure_cache import CACHE_NAME as FIGURES
+    from scooplab.report.index import CACHE_NAME as INDEX
+    from scooplab.report.stats_memo import MEMO_NAME as TESTS
+
+    def once() -> float:
+        t0 = time.perf_counter()
+        subprocess.run([str(exe), "report", str(run)], check=True, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL, cwd=exe.parent)
+        return time.perf_counter() - t0
+
+    for cache in (run / INDEX, run / "report" / FIGURES, run / "report" / TESTS):
+        cache.unlink(missing_ok=True)
+    dropped = drop_os_cache()
+    cold = once()
+    return {"cold": cold, "warm": min(once(), once()), "dropped": dropped}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("ref", nargs="?", default=REF)
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--only", choices=("a", "b"), help="one paper's workloads only")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench_ab.txt")
+    ap.add_argument("--report-run", type=Path, default=REPORT_RUN,
+                    help="the synthetic 15,600-trial run of bench/bench_report.py (default %(default)s)")
     add_force_option(ap)
     args = ap.parse_args()
     mark = check_idle(args.force)
@@ -142,6 +178,7 @@ def main() -> None:
                         key = (rev, paper, workers)
                         best[key] = min(best.get(key, t), t)
         logging = min((logging_overhead(exes[head]) for _ in range(args.rounds)), key=lambda r: r[1] / r[0])
+        report = report_times(exes[head], args.report_run) if (args.report_run / "trials").is_dir() else None
     lines = [f"scooplab A/B: HEAD {head} against {args.ref}, the faster of {args.rounds} interleaved rounds, "
              f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}{mark}"]
     for paper in papers:
@@ -158,6 +195,15 @@ def main() -> None:
     lines.append(f"logging overhead (HEAD, {LOGGING_TRIALS} paper B trials in-process): {logging[0]:.1f} s without "
                  f"writing, +{logging[1]:.2f} s writing MCAP = {100 * over:.1f} %  goal <= {100 * LOGGING_GOAL:.0f} %: "
                  f"{'met' if over <= LOGGING_GOAL else 'NOT met'}{mark}")
+    if report is None:
+        lines.append(f"report: not measured ({args.report_run} missing: build it with bench/bench_report.py)")
+    else:
+        for what in ("cold", "warm"):
+            note = " (OS page cache dropped, no index cache)" if what == "cold" and report["dropped"] else \
+                " (no index cache)" if what == "cold" else ""
+            met = "met" if report[what] <= REPORT_GOALS[what] else "NOT met"
+            lines.append(f"report over 15,600 trials, {what}{note} (HEAD): {report[what]:.1f} s  goal <= "
+                         f"{REPORT_GOALS[what]:.0f} s: {met}{mark}")
     lines += [f"paper {p}: not run (--only)" for p in ("B", "A") if p not in papers]
     text = "\n".join(lines) + "\n"
     print(text)
