@@ -150,3 +150,19 @@ def test_kept_test_results_are_scipys_bit_for_bit_and_only_for_its_version(tmp_p
     stats_memo._MEMO.clear()
     with stats_memo.kept_in(tmp_path):
         assert [stats.fisher_p(*c) for c in cases] == first[:3]
+
+
+def test_results_this_process_already_knows_are_kept_in_a_new_report_directory(tmp_path):
+    """A report directory's file gets every result its report asked for, also one this process had computed for
+    another report (else a fresh process re-reporting it would import scipy again)."""
+    import json
+
+    from scooplab.report import stats_memo
+    from scooplab.report.stats import fisher_p
+
+    with stats_memo.kept_in(tmp_path / "a"):
+        p = fisher_p(3, 10, 7, 10)
+    with stats_memo.kept_in(tmp_path / "b"):
+        assert fisher_p(3, 10, 7, 10) == p
+    kept = json.loads((tmp_path / "b" / stats_memo.MEMO_NAME).read_text())["results"]
+    assert kept["fisher:3,10,7,10"] == [p]

@@ -20,7 +20,7 @@ __all__ = ["MEMO_NAME", "kept_in", "value"]
 
 MEMO_NAME = ".stats-cache.json"  # in the report directory
 _MEMO: dict[str, list[float]] = {}  # "kind:arg,arg,..." -> the result's floats, this process's
-_added = False  # results computed since the memo was loaded
+_used: set[str] = set()  # keys asked for since the report directory's file was loaded
 
 
 def _scipy_version() -> str:
@@ -34,36 +34,37 @@ def _scipy_version() -> str:
 
 def value(kind: str, args: tuple, compute: Callable[[], tuple[float, ...]]) -> tuple[float, ...]:
     """``compute()`` (a tuple of floats, computed with scipy), or the result kept for ``(kind, args)``."""
-    global _added
     key = f"{kind}:{','.join(map(repr, args))}"
+    _used.add(key)
     got = _MEMO.get(key)
     if got is None:
         got = _MEMO[key] = [float(x) for x in compute()]
-        _added = True
     return tuple(got)
 
 
 @contextmanager
 def kept_in(out_dir: Path | str | None) -> Iterator[None]:
-    """Within: the results kept in `out_dir` are used; after: those computed are added to its file (none
-    when `out_dir` is None or unwritable: they are then computed again next time)."""
-    global _added
+    """Within: the results kept in `out_dir` are used; after: every result asked for that its file lacks is added
+    to it, computed here or already known to this process (none when `out_dir` is None or unwritable: they are
+    then computed again next time)."""
     if out_dir is None:
         yield
         return
     path = Path(out_dir) / MEMO_NAME
     version = _scipy_version()
+    in_file: set[str] = set()
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
         if isinstance(data, dict) and data.get("scipy") == version and isinstance(data.get("results"), dict):
             for k, v in data["results"].items():
                 if isinstance(v, list) and all(isinstance(x, (int, float)) for x in v):
                     _MEMO.setdefault(k, [float(x) for x in v])
+                    in_file.add(k)
     except (OSError, ValueError):
         pass
-    _added = False
+    _used.clear()
     yield
-    if not _added:
+    if _used <= in_file:
         return
     tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
     try:
