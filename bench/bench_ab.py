@@ -25,7 +25,6 @@ machine, the ratios much less, and neither holds beside other work.
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
 import tempfile
@@ -33,6 +32,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_report import drop_os_cache  # noqa: E402
 from load_guard import add_force_option, check_idle  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -112,16 +112,6 @@ def logging_overhead(exe: Path) -> tuple[float, float]:
     out = subprocess.run([str(exe.parent / "python"), "-c", LOGGING_CODE, str(LOGGING_TRIALS)], capture_output=True,
                          text=True, check=True, cwd=exe.parent).stdout.split()
     return float(out[0]), float(out[1])
-
-
-def drop_os_cache() -> bool:
-    try:
-        os.sync()
-        with open("/proc/sys/vm/drop_caches", "w") as f:
-            f.write("3\n")
-        return True
-    except OSError:
-        return False
 
 
 def report_times(exe: Path, run: Path) -> dict[str, float]:

@@ -124,7 +124,7 @@ def gimbal_torque(torque_cmd, vel_turns_s, board_kt, motor_kt, resistance, volta
 
 
 @jit
-def shaft_torque(x, c, vel_turns_s, torque_cmd):
+def shaft_torque(c, vel_turns_s, torque_cmd):
     """Shaft torque, Nm, from the command `torque_cmd` at `vel_turns_s`: the command itself, or the gimbal voltage
     model when ``c[C_GIMBAL_MODEL]``."""
     if c[C_GIMBAL_MODEL] == 0.0:
@@ -177,7 +177,7 @@ def axes_step(q_rad, qd_rad_s, cal, x, c, e, ec, use_pll, tau_shaft, tau_joint):
             axis_update(xi, ci, turns, vel)
         tau = 0.0
         if xi[X_IDLE] == 0.0 and xi[X_ERROR] == 0.0:  # idle or in error: the PWM is off
-            tau = shaft_torque(xi, ci, vel, xi[X_TORQUE_OUT])
+            tau = shaft_torque(ci, vel, xi[X_TORQUE_OUT])
         tau_shaft[i] = tau
         tau_joint[i] = d * tau
 
@@ -196,7 +196,7 @@ def warm() -> None:
     c[0, C_SUBSTEPS] = ec[0, EC_SUBSTEPS] = ec[0, EC_CPR] = 1.0
     c[0, C_BOARD_KT] = c[0, C_RESISTANCE] = 1.0
     axis_update(x[0], c[0], 0.0, 0.0)
-    shaft_torque(x[0], c[0], 0.0, 0.0)
+    shaft_torque(c[0], 0.0, 0.0)
     pll_update(e[0], ec[0], 0.0)
     gimbal_torque(0.0, 0.0, 1.0, 1.0, 1.0, 1.0, True)
     one = np.zeros(1)

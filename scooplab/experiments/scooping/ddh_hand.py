@@ -200,7 +200,6 @@ class DDHHand:
             self.axes[a].pack_config()
             if self.encoders is not None:
                 self.encoders[a].reset(pos[a])
-        self.torque = dict.fromkeys(AXIS_ORDER, 0.0)
         self._q, self._qd = np.zeros(n), np.zeros(n)
         self._tau_shaft, self._tau_joint = np.zeros(n), np.zeros(n)
 
@@ -409,6 +408,11 @@ class DDHHand:
             ax.set_bandwidth(bandwidth)
         ax.pack_config()  # the compiled step reads the packed row
 
+    @property
+    def torque(self) -> dict[str, float]:
+        """Each axis's shaft torque over the last physics step, Nm (motor direction)."""
+        return dict(zip(AXIS_ORDER, self._tau_shaft.tolist(), strict=True))
+
     def speedl(self, v, acc: float) -> None:
         """UR speedl: approach the TCP velocity v (m/s, world) at acceleration acc (m/s^2), both clamped."""
         self.profile.command(v, acc)
@@ -429,8 +433,7 @@ class DDHHand:
         p.setJointMotorControlArray(self.body, self._carriage_list, p.VELOCITY_CONTROL, targetVelocities=target,
                                     forces=self.carriage_force)
         if shaft_torques is not None:
-            for a, tau in zip(AXIS_ORDER, shaft_torques, strict=True):
-                self.torque[a] = tau
+            self._tau_shaft[:] = shaft_torques
             torques = [self._dir[a] * tau for a, tau in zip(AXIS_ORDER, shaft_torques, strict=True)]
             p.setJointMotorControlArray(self.body, self._motor_list, p.TORQUE_CONTROL, forces=torques)
             return
@@ -439,7 +442,6 @@ class DDHHand:
             q[i], qd[i] = st[0], st[1]
         L.axes_step(q, qd, self._cal_rows, self._x, self._c, self._e, self._ec, self.encoders is not None,
                     self._tau_shaft, self._tau_joint)
-        self.torque.update(zip(AXIS_ORDER, self._tau_shaft.tolist(), strict=True))
         p.setJointMotorControlArray(self.body, self._motor_list, p.TORQUE_CONTROL, forces=self._tau_joint.tolist())
 
     # -- truth and drawing ----------------------------------------------------------------------------------
