@@ -567,6 +567,7 @@ DDH_PLOTS = {
     "plots/truth/tipR": ["tipR.x", "tipR.z"],
     "plots/truth/axis_errors": ["axis_errors"],
     "plots/truth/loop_err": ["loop_err"],
+    "plots/truth/reach_gap": ["reach_gap"],
 }
 
 
@@ -692,7 +693,8 @@ def test_ddh_blueprint(ddh_trial: tuple[Path, TrialLog]) -> None:
     }
     assert set(containers) == {"plots", "obs", "cmd", "truth"}
     # cmd: input_pos, pos_gain, vel_gain, bandwidth, armed, the arm, the phase
-    assert [len(containers[c]) for c in ("obs", "cmd", "truth")] == [4, 7, 9]
+    # truth: obj, obj.q, obj.v, obj_*, broken, tipL, tipR, axis_errors, loop_err, reach_gap
+    assert [len(containers[c]) for c in ("obs", "cmd", "truth")] == [4, 7, 10]
 
 
 def test_ddh_rrd_from_the_mcap_is_the_same(ddh_files: tuple[Path, TrialLog, Path]) -> None:

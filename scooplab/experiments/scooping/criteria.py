@@ -14,13 +14,18 @@ class HeldAtLiftEnd:
 
     Uses truth fields obj_pinched and obj_between (0/1: touching both digits off the table, or lying
     between them), obj_table (0/1), broken (0/1, latched by the plant's windowed force check) and the
-    command field phase (the slam controllers' codes: HOLD = 4, ABORTED = 5). On the rig these exist only in
-    an emulated world (``world = true``, `scooplab.hw.emulated_world`); without them the trial is an error.
+    command field phase (the slam controllers' codes: LIFT = 3, HOLD = 4, ABORTED = 5). On the rig these exist
+    only in an emulated world (``world = true``, `scooplab.hw.emulated_world`); without them the trial is an error.
+
+    Decided early: from the lift on, the slam controllers never move the arm down again, so an object resting on
+    the table out of the hand's reach (truth reach_gap > 0: below every point any digit pose can reach) can no
+    longer be held, and the trial fails then rather than at the hold or at `max_time_s`. The outcome is the one the
+    trial would reach; only its end and reason differ. Logs without reach_gap are judged as before.
     """
 
     name = "held_at_lift_end"
     SCENES = ("ddh_scoop", "ddh_rig")
-    HOLD, ABORTED = 4, 5  # scooplab.experiments.scooping.scooping.ScoopPhase (direct_pinch uses the same codes)
+    LIFT, HOLD, ABORTED = 3, 4, 5  # scooping.ScoopPhase (direct_pinch uses the same codes)
     PARAMS: dict[str, Param] = {
         "hold_s": Param(0.2, "time the lifted object must stay held, s (the paper: held at the end of the "
                         "lift)", lo=0.0, hi=60.0),
@@ -41,6 +46,9 @@ class HeldAtLiftEnd:
         phase = int(cmd["phase"])
         if phase == self.ABORTED:
             return "aborted", f"the controller aborted at t = {t:.3f} s (no collision in time, or digits unsettled)"
+        if phase >= self.LIFT and truth["obj_table"] > 0.5 and truth.get("reach_gap", -1.0) > 0.0:
+            return "failure", (f"left on the table at t = {t:.3f} s: out of the hand's reach, the arm lifting "
+                               f"({truth['reach_gap'] * 1e3:.1f} mm below it)")
         if self.t_hold is None and phase == self.HOLD:
             self.t_hold = t
         if self.t_hold is not None:

@@ -29,7 +29,9 @@ Channels (each field's unit and label are declared once, in `OBS_FIELDS`, `TRUTH
   the object, mean over the last ``break_window_s``), broken (once that mean exceeded the object's break force;
   latched, also appended to ``events``; the first tick the object is pinched off the table is the event
   ``object_pinched``), the fingertips' positions (world), axis_errors (ODrive axes in error, e.g. overspeed),
-  loop_err (the five-bar loops' closure error).
+  loop_err (the five-bar loops' closure error), reach_gap (how far the object's bounding sphere lies below the
+  lowest point any part of the hand could reach from where the carriage is: `REACH_BOUND_M` below the gripper
+  origin; > 0: no motion of the digits can touch the object until the arm comes down).
 """
 
 from __future__ import annotations
@@ -116,7 +118,14 @@ TRUTH_FIELDS = Fields([
     *(Field(f"tip{side}.{a}", "m", f"fingertip {side} {a}, world") for side in "LR" for a in "xz"),
     Field("axis_errors", "1", "ODrive axes in error (count)"),
     Field("loop_err", "m", "five-bar loop closure error"),
+    Field("reach_gap", "m", "object below the hand's reach (> 0: out of reach of every digit pose)"),
 ])
+
+# How far below the gripper origin any part of the hand can be, m: the motor axes lie within ddh.MOTOR_Y_MM of the
+# origin and every point of a digit within its farthest fingertip (ddh.TIP_REACH_MAX_MM) of its motor axis; 20 mm
+# more for what the fingertip radius leaves out (the blade's 5 mm body, the joints' hubs). The palm and carriage
+# have no collision shapes.
+REACH_BOUND_M = (max(abs(y) for y in ddh.MOTOR_Y_MM.values()) + ddh.TIP_REACH_MAX_MM + 20.0) * MM
 
 
 def _param(P: dict[str, Any], name: str):
@@ -202,6 +211,7 @@ class DDHScoopPlant(SimPlant):
         self._force_sum = 0.0
         self._k = 0
         self.broken = False
+        self._obj_radius = 0.5 * math.hypot(*self.spec.size)  # bounding sphere about the centre, m
         self._pinched_once = False
         self._digits = {j: s for s, f in self.hand.fingers.items() for j in f.colliders}
         self._read_state()
@@ -299,7 +309,8 @@ class DDHScoopPlant(SimPlant):
                 "obj_pinched": float(self._touch["L"] and self._touch["R"] and not self._obj_table),
                 "obj_force": mean_f, "broken": float(self.broken),
                 "tipL.x": tl[0], "tipL.z": tl[1], "tipR.x": tr[0], "tipR.z": tr[1], "axis_errors": float(errors),
-                "loop_err": self._loop_err}
+                "loop_err": self._loop_err,
+                "reach_gap": self._obs["tcp.z"] - REACH_BOUND_M - (z + self._obj_radius)}
 
     # -- drawing -----------------------------------------------------------------------------------
     def bodies(self) -> list[Body]:
