@@ -12,7 +12,7 @@ GOLDEN = sorted((Path(__file__).parent / "golden").glob("*.mcap"))
 
 
 def test_there_are_golden_logs():
-    assert len(GOLDEN) == 4  # two of paper B (golden.toml), two of paper A (golden_scoop.toml)
+    assert len(GOLDEN) == 5  # two of paper B (golden.toml), three of paper A (golden_scoop.toml)
 
 
 @pytest.mark.parametrize("path", GOLDEN, ids=lambda p: p.stem)

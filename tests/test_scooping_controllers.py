@@ -526,7 +526,7 @@ def test_default_commands_reproduce_the_golden_scoop_log_bit_for_bit():
     from scooplab.log.mcap_io import read_trial
     from scooplab.replay import replay_controller
 
-    (path,) = [p for p in GOLDEN_A if p.name.startswith("scooping__")]
+    (path,) = [p for p in GOLDEN_A if p.name.startswith("scooping__") and "axis_rate" not in p.name]
     log = read_trial(path)
     verdict = replay_controller(log)
     assert verdict.ok, verdict.detail

@@ -1,6 +1,6 @@
 """The ODrive 0.5 axis law as compiled kernels on flat float64 arrays: one axis's cascade (`axis_update`), its encoder
-PLL (`pll_update`), its gimbal shaft torque (`shaft_torque`), and all the hand's axes in one call per physics step
-(`axes_step`).
+PLL (`pll_update`), its gimbal shaft torque (`shaft_torque`), and all the hand's axes in one call per physics step:
+once per step on the step's state (`axes_step`), or at the board's tick rate on a predicted shaft (`axes_step_board`).
 
 This is the only implementation of the law: `odrive_axis.AxisController` and `encoder_pll.EncoderPLL` keep their
 state and configuration in these arrays and call these kernels; their docstrings give the firmware sources and
@@ -41,6 +41,10 @@ EC_SUBSTEPS, EC_H, EC_CPR, EC_HKP, EC_HKI, EC_SNAP = range(6)
 N_EC = 6
 # DDHHand's per-axis calibration row: motor direction, link offset (deg), turns offset
 CAL_DIR, CAL_LINK_OFFSET_DEG, CAL_TURNS_OFFSET = 0, 1, 2
+# `axes_step_board`'s per-axis shaft predictor: the joint speed (rad/s) and joint torque (Nm) of the last physics
+# step, the shaft's own inertia (kg m^2), and whether the first two are set yet
+P_QD_PREV, P_TAU_PREV, P_INERTIA, P_PRIMED = range(4)
+N_P = 4
 
 _DEG_TO_RAD = math.pi / 180.0  # CPython's math.degrees is x / (pi / 180): the same division, not x * (180 / pi)
 _TWO_PI = 2.0 * math.pi
@@ -154,6 +158,26 @@ def pll_update(e, ec, pos_turns):
 
 
 @jit
+def _turns(cal_row, q_rad):
+    """Encoder turns of a motor joint at `q_rad`: dir (deg - link offset) / 360 + turns offset."""
+    return cal_row[CAL_DIR] * (q_rad / _DEG_TO_RAD - cal_row[CAL_LINK_OFFSET_DEG]) / 360.0 + cal_row[CAL_TURNS_OFFSET]
+
+
+@jit
+def _axis_tick(x, c, e, ec, use_pll, turns, vel):
+    """One axis over one update: the encoder (PLL or exact), the cascade; returns the shaft torque, Nm."""
+    if use_pll:
+        pll_update(e, ec, turns)
+        cpr = ec[EC_CPR]
+        axis_update(x, c, e[E_POS_COUNTS] / cpr, e[E_VEL_COUNTS] / cpr)
+    else:
+        axis_update(x, c, turns, vel)
+    if x[X_IDLE] == 0.0 and x[X_ERROR] == 0.0:  # idle or in error: the PWM is off
+        return shaft_torque(c, vel, x[X_TORQUE_OUT])
+    return 0.0
+
+
+@jit
 def axes_step(q_rad, qd_rad_s, cal, x, c, e, ec, use_pll, tau_shaft, tau_joint):
     """All axes of a hand for one physics step, in one call.
 
@@ -166,20 +190,42 @@ def axes_step(q_rad, qd_rad_s, cal, x, c, e, ec, use_pll, tau_shaft, tau_joint):
     """
     for i in range(q_rad.shape[0]):
         d = cal[i, CAL_DIR]
-        turns = d * (q_rad[i] / _DEG_TO_RAD - cal[i, CAL_LINK_OFFSET_DEG]) / 360.0 + cal[i, CAL_TURNS_OFFSET]
-        vel = d * qd_rad_s[i] / _TWO_PI
-        xi, ci = x[i], c[i]
-        if use_pll:
-            pll_update(e[i], ec[i], turns)
-            cpr = ec[i, EC_CPR]
-            axis_update(xi, ci, e[i, E_POS_COUNTS] / cpr, e[i, E_VEL_COUNTS] / cpr)
-        else:
-            axis_update(xi, ci, turns, vel)
-        tau = 0.0
-        if xi[X_IDLE] == 0.0 and xi[X_ERROR] == 0.0:  # idle or in error: the PWM is off
-            tau = shaft_torque(ci, vel, xi[X_TORQUE_OUT])
+        tau = _axis_tick(x[i], c[i], e[i], ec[i], use_pll, _turns(cal[i], q_rad[i]), d * qd_rad_s[i] / _TWO_PI)
         tau_shaft[i] = tau
         tau_joint[i] = d * tau
+
+
+@jit
+def axes_step_board(q_rad, qd_rad_s, dt, n, cal, x, c, e, ec, use_pll, pred, tau_shaft, tau_joint):
+    """All axes of a hand over one physics step of `dt` s as the board runs them: `n` ticks of dt / n s (the ODrive's
+    8 kHz), each reading the encoder, running the cascade and setting the torque; the simulator then applies each
+    axis's mean joint torque over the step (the same impulse).
+
+    Within the step the simulator's shaft is not known, so each tick reads a predicted one: the shaft's own rigid
+    inertia ``pred[i, P_INERTIA]`` (the rotor and the proximal link about the motor axis: a lower bound of what the
+    mechanism presents, so a torque change is never under-predicted) under the tick's torque less the rest of the
+    mechanism's torque, held at what the last step showed: rest = tau_prev - J (qd - qd_prev) / dt (contacts, the
+    linkage, gravity). Tick 0 reads the simulator's state. x, c, e, ec are configured for one tick (dt / n);
+    otherwise as `axes_step`, whose arguments these are, plus ``pred`` (`P_*`, updated).
+    """
+    h = dt / n
+    for i in range(q_rad.shape[0]):
+        d = cal[i, CAL_DIR]
+        xi, ci, pi = x[i], c[i], pred[i]
+        inertia = pi[P_INERTIA]
+        rest = 0.0
+        if pi[P_PRIMED] != 0.0:
+            rest = pi[P_TAU_PREV] - inertia * (qd_rad_s[i] - pi[P_QD_PREV]) / dt
+        qk, wk = q_rad[i], qd_rad_s[i]
+        sum_shaft = 0.0
+        for _ in range(n):
+            tau = _axis_tick(xi, ci, e[i], ec[i], use_pll, _turns(cal[i], qk), d * wk / _TWO_PI)
+            sum_shaft += tau
+            wk += (d * tau - rest) / inertia * h  # semi-implicit Euler, as the simulator integrates
+            qk += wk * h
+        tau_shaft[i] = sum_shaft / n
+        tau_joint[i] = d * tau_shaft[i]
+        pi[P_QD_PREV], pi[P_TAU_PREV], pi[P_PRIMED] = qd_rad_s[i], tau_joint[i], 1.0
 
 
 _warm = False
@@ -201,6 +247,9 @@ def warm() -> None:
     gimbal_torque(0.0, 0.0, 1.0, 1.0, 1.0, 1.0, True)
     one = np.zeros(1)
     axes_step(one, one, new_rows(1, 3), x, c, e, ec, True, np.zeros(1), np.zeros(1))
+    pred = new_rows(1, N_P)
+    pred[0, P_INERTIA] = 1.0
+    axes_step_board(one, one, 1.0, 1, new_rows(1, 3), x, c, e, ec, True, pred, np.zeros(1), np.zeros(1))
     _warm = True
 
 

@@ -21,8 +21,10 @@ filter) updated every physics step on the exact joint state (or, with ``encoder_
 encoder estimator, ``EncoderPLL``), through the gimbal voltage model: shaft torque
 = s x command with s = Kt / (Kt_board R) = 0.318 / (0.04 R) = 0.53-1.06 (Kt sourced, R assumed 7.5-15 ohm),
 stall torque 0.21-0.42 Nm, back-EMF damping included. The sampled velocity loop needs k = s vel_gain dt / (2 pi J)
-< 2: 0.35-1.05 at 4 kHz over the plausible R and rotor J (4-6e-5 kg m^2), up to 2.1 at 2 kHz. Links, blades
-and masses: ``blade_links`` and ``scooplab.robots.ddh_inertia``; every constant: ``HAND_PARAMS``.
+< 2: 0.35-1.05 at 4 kHz over the plausible R and rotor J (4-6e-5 kg m^2), up to 2.1 at 2 kHz. With
+``axis_rate = "board"`` the cascade runs instead at the board's 8 kHz tick inside each physics step, on the shaft
+predicted from its own inertia (`axis_law.axes_step_board`), which keeps the loop the board's at any physics step.
+Links, blades and masses: ``blade_links`` and ``scooplab.robots.ddh_inertia``; every constant: ``HAND_PARAMS``.
 """
 
 from __future__ import annotations
@@ -187,13 +189,20 @@ class DDHHand:
         n = len(AXIS_ORDER)
         self._x, self._c = L.new_rows(n, L.N_X), L.new_rows(n, L.N_C)
         self._e, self._ec = L.new_rows(n, L.N_E), L.new_rows(n, L.N_EC)
-        self.axes = {a: AxisController(cfg, dt, state=self._x[i], packed=self._c[i]) for i, a in enumerate(AXIS_ORDER)}
+        # axis_rate "board": the cascade at the board's tick (ticks per physics step) on a predicted shaft
+        self._ticks = max(1, round(dt * cfg.control_rate_hz)) if P["axis_rate"] == "board" else 0
+        axis_dt = dt / self._ticks if self._ticks else dt
+        self._pred = L.new_rows(n, L.N_P)
+        self._pred[:, L.P_INERTIA] = self._j_shaft
+        self.axes = {a: AxisController(cfg, axis_dt, state=self._x[i], packed=self._c[i])
+                     for i, a in enumerate(AXIS_ORDER)}
         self._dir = {a: ddh.MOTOR_DIR[a] for a in AXIS_ORDER}
         # turns = dir (theta - link_offset) / 360 + offset, inlined (ddh.turns_from_theta goes through numpy)
         self._cal = {a: (ddh.MOTOR_DIR[a], ddh.LINK_OFFSET_DEG[a], ddh.MOTOR_OFFSET_TURNS[a]) for a in AXIS_ORDER}
         self._cal_rows = np.array([self._cal[a] for a in AXIS_ORDER], dtype=np.float64)
         pos, _ = self.motor_turns()
-        self.encoders = ({a: EncoderPLL(dt, state=self._e[i], packed=self._ec[i]) for i, a in enumerate(AXIS_ORDER)}
+        self.encoders = ({a: EncoderPLL(axis_dt, state=self._e[i], packed=self._ec[i])
+                          for i, a in enumerate(AXIS_ORDER)}
                          if P["encoder_model"] == "pll" else None)
         for a in AXIS_ORDER:
             self.axes[a].reset(pos[a])
@@ -237,6 +246,8 @@ class DDHHand:
         prox = lumped(P["proximal_link_mass_kg"], I.PROXIMAL, [(l1, 0.0)], hw)
         dist = lumped(P["distal_link_mass_kg"], I.DISTAL, [(0.0, 0.0), (l2, 0.0)], hw)
         self._com_prox = prox[1:3]
+        # what turns rigidly with a motor shaft, about its axis: the rotor and the proximal link (axis_rate "board")
+        self._j_shaft = j_rotor + prox[3] + prox[0] * (prox[1] ** 2 + prox[2] ** 2)
         for side in SIDES:
             f = self.fingers[side]
             g = f.geo
@@ -440,8 +451,12 @@ class DDHHand:
         q, qd = self._q, self._qd
         for i, st in enumerate(states[3:]):
             q[i], qd[i] = st[0], st[1]
-        L.axes_step(q, qd, self._cal_rows, self._x, self._c, self._e, self._ec, self.encoders is not None,
-                    self._tau_shaft, self._tau_joint)
+        if self._ticks:
+            L.axes_step_board(q, qd, dt, self._ticks, self._cal_rows, self._x, self._c, self._e, self._ec,
+                              self.encoders is not None, self._pred, self._tau_shaft, self._tau_joint)
+        else:
+            L.axes_step(q, qd, self._cal_rows, self._x, self._c, self._e, self._ec, self.encoders is not None,
+                        self._tau_shaft, self._tau_joint)
         p.setJointMotorControlArray(self.body, self._motor_list, p.TORQUE_CONTROL, forces=self._tau_joint.tolist())
 
     # -- truth and drawing ----------------------------------------------------------------------------------

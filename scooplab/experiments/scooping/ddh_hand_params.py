@@ -75,6 +75,13 @@ HAND_PARAMS: dict[str, Param] = {
                            "position and velocity. With 'exact' the rigid impact's velocity spike, which grows as "
                            "the step shrinks, reaches the overspeed check: at 4 kHz it tripped ODrive overspeed "
                            "errors in 7 of 10 domino scoops, at 2 kHz in none", choices=("exact", "pll")),
+    "axis_rate": Param("step", "when each ODrive axis runs its position and velocity loops: 'step', once per "
+                       "physics step on the step's state, the torque held over the step (the sampled loop needs "
+                       "k = s vel_gain dt / (2 pi J) < 2: up to 2.1 at 2 kHz over the plausible R and J); or "
+                       "'board', at the board's 8 kHz tick (ODrive v3 CURRENT_MEAS_HZ) on the shaft predicted within "
+                       "the step (its rotor and proximal link under each tick's torque, the rest of the mechanism "
+                       "held at what the last step showed; axis_law.axes_step_board), the step's mean torque "
+                       "applied. At a step of 1/8000 s the two agree", choices=("step", "board")),
     # -- the arm (UR10 under speedl) -------------------------------------------------------------------------------
     "carriage_force_n": Param(2000.0, "force limit of each carriage axis servo, N (a UR10 is motion controlled: "
                               "far stronger than the digits)", lo=1.0, hi=1e5),
