@@ -154,9 +154,10 @@ def test_every_user_error_reads_the_same(tmp_path, args):
 def test_scooplab_test_takes_workers(tmp_path):
     trials = tmp_path / "run" / "trials"
     trials.mkdir(parents=True)
-    for f in GOLDEN.glob("*.mcap"):
+    golden = sorted(GOLDEN.glob("*.mcap"))
+    for f in golden:
         (trials / f.name).write_bytes(f.read_bytes())
     p = _scooplab("test", str(tmp_path / "run"), "-j", "2", "--no-resim", cwd=tmp_path)
     out, err = p.communicate(timeout=300)
     assert p.returncode == 0, (out, err)
-    assert re.search(r"\b4 passed\b", out), out
+    assert re.search(rf"\b{len(golden)} passed\b", out), out
