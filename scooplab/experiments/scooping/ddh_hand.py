@@ -1,4 +1,5 @@
-"""PyBullet model of paper A's direct-drive hand (DDH) on a speedl carriage, with ODrive axes at the physics rate.
+"""PyBullet model of paper A's direct-drive hand (DDH) on a speedl carriage, with ODrive axes at the physics rate or
+at the board's own tick.
 
 One multibody: a fixed anchor -> three prismatic joints (world x, y, z: the UR10's TCP translation, velocity
 servoed along a speedl profile) -> the palm (fixed joint, tilted) -> per finger a symmetric five-bar: two
@@ -17,9 +18,9 @@ support-surface line of the controllers' ``prescoop_points`` (direction (cos t, 
 frame) is horizontal, the thumb (R) on the -x side of the finger (L).
 
 Each motor joint is driven in TORQUE_CONTROL by an ``AxisController`` (the ODrive 0.5 cascade with its input
-filter) updated every physics step on the exact joint state (or, with ``encoder_model = "pll"``, on the board's
-encoder estimator, ``EncoderPLL``), through the gimbal voltage model: shaft torque
-= s x command with s = Kt / (Kt_board R) = 0.318 / (0.04 R) = 0.53-1.06 (Kt sourced, R assumed 7.5-15 ohm),
+filter) updated every physics step (``axis_rate = "step"``) on the exact joint state (or, with
+``encoder_model = "pll"``, on the board's encoder estimator, ``EncoderPLL``), through the gimbal voltage model:
+shaft torque = s x command with s = Kt / (Kt_board R) = 0.318 / (0.04 R) = 0.53-1.06 (Kt sourced, R assumed 7.5-15 ohm),
 stall torque 0.21-0.42 Nm, back-EMF damping included. The sampled velocity loop needs k = s vel_gain dt / (2 pi J)
 < 2: 0.35-1.05 at 4 kHz over the plausible R and rotor J (4-6e-5 kg m^2), up to 2.1 at 2 kHz. With
 ``axis_rate = "board"`` the cascade runs instead at the board's 8 kHz tick inside each physics step, on the shaft
