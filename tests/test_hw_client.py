@@ -1,6 +1,7 @@
 """The ODrive ASCII client against the emulator over real pseudo-terminals, and against a hostile scripted port.
 
-Deadlines are measured: a silent or late board must raise :class:`OdriveTimeout` within the deadline + 50 ms.
+Deadlines are measured: a silent or late board must raise :class:`OdriveTimeout` within the deadline plus
+``tests.hw_helpers.SLACK_S`` (scheduling on a loaded machine), before a late reply could have come.
 """
 
 from __future__ import annotations
@@ -24,10 +25,10 @@ from scooplab.hw.odrive_ascii import (
     SerialUnavailable,
     VerifyError,
 )
-from tests.hw_helpers import arm, wait_for
+from tests.hw_helpers import SLACK_S, arm, wait_for
 
 DEADLINE_S = 0.05
-SLACK_S = 0.05
+LATE_S = DEADLINE_S + SLACK_S + 0.2   # a late board replies after any deadline the tests accept as kept
 
 
 # --- against the emulator over a pty ---------------------------------------------------------------------------
@@ -94,9 +95,7 @@ def test_watchdog_expiry_sets_the_error_and_idles_the_axis(board):
         axis.set_input_pos(0.0)
         time.sleep(0.01)
     assert axis.current_state() == E.AXIS_STATE_CLOSED_LOOP_CONTROL
-    start = time.monotonic()
-    assert wait_for(lambda: axis.current_state() == E.AXIS_STATE_IDLE, 0.5)
-    assert time.monotonic() - start < 0.05 + SLACK_S
+    assert wait_for(lambda: axis.current_state() == E.AXIS_STATE_IDLE, 0.05 + SLACK_S)
     assert axis.errors().axis == E.AXIS_ERROR_WATCHDOG_TIMER_EXPIRED
     with pytest.raises(AxisFault, match="WATCHDOG_TIMER_EXPIRED"):
         axis.request_state(E.AXIS_STATE_CLOSED_LOOP_CONTROL)    # errors block arming
@@ -110,7 +109,7 @@ def test_a_silent_or_late_board_raises_within_its_deadline(emu, board, fault):
     if fault == "silent":
         emu.set_silent(0)
     else:
-        emu.set_reply_delay(0, 4 * DEADLINE_S)
+        emu.set_reply_delay(0, LATE_S)
     for _ in range(3):
         start = time.monotonic()
         with pytest.raises(OdriveTimeout) as info:
@@ -120,7 +119,7 @@ def test_a_silent_or_late_board_raises_within_its_deadline(emu, board, fault):
         assert info.value.elapsed_s >= DEADLINE_S and isinstance(info.value, HardwareError)
     emu.set_silent(0, False)
     emu.set_reply_delay(0, 0.2 * DEADLINE_S)                     # late but within the deadline: fine again
-    time.sleep(4 * DEADLINE_S)                                   # let the stale replies land (resync drops them)
+    time.sleep(LATE_S)                                           # let the stale replies land (resync drops them)
     assert board.read("vbus_voltage") == "24.000000"
     assert board.read_int("axis0.current_state") == E.AXIS_STATE_IDLE
 

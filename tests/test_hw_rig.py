@@ -20,15 +20,28 @@ pytest.importorskip("serial")
 SPEC = PhysicsSpec(timestep_s=0.002, control_timestep_s=0.002)
 
 
+_OWNER = f"SCOOPLAB_TEST_OWNER={os.getpid()}".encode()
+
+
+@pytest.fixture(autouse=True)
+def _owned(monkeypatch):
+    """Mark every process this test starts, so that the emulators of a test in another xdist worker are not
+    counted as this test's (they are started alike, with the same command line)."""
+    monkeypatch.setenv(*_OWNER.decode().split("="))
+
+
 def _emulator_pids() -> list[int]:
+    """The board emulators started from this test process that are still alive, orphaned ones included (the mark
+    is in the environment they were started with)."""
     out = []
     for pid in os.listdir("/proc"):
         if pid.isdigit():
             try:
                 cmd = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+                env = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
             except OSError:
                 continue
-            if b"emulate" in cmd and b"scooplab" in cmd:
+            if b"emulate" in cmd and b"scooplab" in cmd and _OWNER in env:
                 out.append(int(pid))
     return out
 

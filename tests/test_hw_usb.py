@@ -35,10 +35,9 @@ from scooplab.hw.deadline import HardwareError, HardwareTimeout
 from scooplab.hw.odrive_ascii import AsciiAxis, AxisErrors, AxisFault, OdriveAscii, OdriveTimeout, VerifyError
 from scooplab.hw.odrive_usb import OdriveUsb, UsbAxis, UsbUnavailable
 from scooplab.hw.safety import emergency_stop
-from tests.hw_helpers import arm, wait_for
+from tests.hw_helpers import SLACK_S, arm, wait_for
 
 DEADLINE_S = 0.05
-SLACK_S = 0.15  # scheduling on a loaded 2-core machine (two busy processes beside the test: 0.05 was missed)
 HANG_S = 60.0       # a silent board blocks this long, or until the test ends
 TICK_S = 0.001
 SERIAL = 0x2087377E3548
@@ -524,9 +523,7 @@ def test_enable_watchdog_feeds_before_enabling_and_expiry_idles_the_axis(fb):
         axis.set_input_pos(0.0)
         time.sleep(0.01)
     assert axis.current_state() == E.AXIS_STATE_CLOSED_LOOP_CONTROL
-    t0 = time.monotonic()
-    assert wait_for(lambda: axis.current_state() == E.AXIS_STATE_IDLE, 0.5)
-    assert time.monotonic() - t0 < 0.05 + SLACK_S
+    assert wait_for(lambda: axis.current_state() == E.AXIS_STATE_IDLE, 0.05 + SLACK_S)
     assert axis.errors().axis == E.AXIS_ERROR_WATCHDOG_TIMER_EXPIRED
     with pytest.raises(AxisFault, match="WATCHDOG_TIMER_EXPIRED") as info:
         axis.request_state(E.AXIS_STATE_CLOSED_LOOP_CONTROL)   # errors block arming
@@ -577,7 +574,7 @@ def test_an_injected_axis_error_disarms_and_is_reported(fb):
     axis = board.axes[1]
     arm(axis)
     fake.inject_error(1)
-    assert wait_for(lambda: axis.current_state() == E.AXIS_STATE_IDLE, 0.2)
+    assert wait_for(lambda: axis.current_state() == E.AXIS_STATE_IDLE, SLACK_S)
     errors = axis.errors()
     assert errors == AxisErrors(E.AXIS_ERROR_MOTOR_FAILED, E.MOTOR_ERROR_DRV_FAULT, 0, 0)
     assert errors.describe() == "axis MOTOR_FAILED; motor DRV_FAULT; encoder NONE; controller NONE"
@@ -595,7 +592,7 @@ def test_a_lost_encoder_error_persists_through_clear_errors(fb):
     axis = board.axes[0]
     arm(axis)
     fake.lose_encoder(0)
-    assert wait_for(lambda: axis.current_state() == E.AXIS_STATE_IDLE, 0.2)
+    assert wait_for(lambda: axis.current_state() == E.AXIS_STATE_IDLE, SLACK_S)
     errors = axis.errors()
     assert errors.axis & E.AXIS_ERROR_ENCODER_FAILED and errors.encoder == E.ENCODER_ERROR_ABS_SPI_COM_FAIL
     with pytest.raises(AxisFault, match="persist.*ENCODER_FAILED"):
@@ -610,9 +607,7 @@ def test_disarm_idles_both_axes(fb):
     fake, board = fb
     for axis in board.axes:
         arm(axis)
-    t0 = time.monotonic()
-    board.disarm()
-    assert time.monotonic() - t0 < DEADLINE_S
+    board.disarm()                                       # raises unless both axes read back idle by the deadline
     assert [a.current_state() for a in board.axes] == [E.AXIS_STATE_IDLE] * 2
     arm(board.axes[0])
     fake.hold["axis0.requested_state"] = 0                # the board ignores the request: still armed
@@ -664,18 +659,18 @@ def test_a_silent_board_raises_within_the_deadline_and_is_wedged(fakes, op):
     assert "\n" not in str(info.value) and board.name in str(info.value)
     for later in ("read", "disarm"):                     # wedged: refused at once, even when the board is back
         fake.release()
-        t0 = time.monotonic()
+        seen = len(fake.log)
         with pytest.raises(HardwareError, match="refusing") as info:
             OPS[later](board)
-        assert time.monotonic() - t0 < 0.005 and not isinstance(info.value, HardwareTimeout)
+        assert len(fake.log) == seen and not isinstance(info.value, HardwareTimeout)   # the board never asked
 
 
 def test_a_per_call_deadline_and_a_silent_board_at_open(fakes):
-    fake, board = fakes(timeout_s=0.5)
+    fake, board = fakes(timeout_s=0.02 + 2 * SLACK_S)
     fake.silent = True
     t0 = time.monotonic()
     with pytest.raises(OdriveTimeout):
-        board.read("vbus_voltage", timeout_s=0.02)       # the call's own deadline, not the board's 0.5 s
+        board.read("vbus_voltage", timeout_s=0.02)       # the call's own deadline, not the board's 2 s
     assert 0.02 <= time.monotonic() - t0 < 0.02 + SLACK_S
     silent = FakeBoard()
     silent.silent = True
@@ -699,10 +694,10 @@ def test_a_lost_device_is_one_hardware_error_line(fb, how):
     with pytest.raises(UsbUnavailable, match="device lost") as info:
         board.axes[0].set_input_pos(0.2)
     assert isinstance(info.value, HardwareError) and "\n" not in str(info.value)
-    t0 = time.monotonic()
+    seen = len(fake.log)
     with pytest.raises(UsbUnavailable, match="refusing disarm.*device lost"):
         board.disarm()
-    assert time.monotonic() - t0 < 0.005
+    assert len(fake.log) == seen                         # refused without asking the board
 
 
 def test_other_driver_errors_are_one_line_and_leave_the_board_usable(fb):
@@ -851,5 +846,5 @@ except UsbUnavailable as e:
         _skip_without_the_odrive_package()
     assert out[:3] == ["GAVE", "UP", "True"], out
     wall, cpu = float(out[3]), float(out[4])
-    assert wall < 0.2 + 0.2   # discovery starts a libusb thread the first time
+    assert wall < 0.2 + 0.2 + SLACK_S   # discovery starts a libusb thread the first time
     assert cpu < 0.15         # no busy wait

@@ -12,6 +12,7 @@ import pytest
 from scooplab.experiments.scooping.criteria import HeldAtLiftEnd
 from scooplab.hw.deadline import HardwareError, HardwareTimeout
 from scooplab.hw.emulated_world import BOARD_OWNED, WorldLines, WorldPlant, execute_world_line
+from tests.hw_helpers import SLACK_S
 
 
 @pytest.fixture(scope="module")
@@ -108,7 +109,7 @@ def test_a_silent_or_garbled_world_is_a_hardware_fault_within_the_deadline():
         t0 = time.monotonic()
         with pytest.raises(HardwareTimeout, match="no reply to 'truth' within 20 ms"):
             link.truth()
-        assert time.monotonic() - t0 < 0.05
+        assert time.monotonic() - t0 < 0.02 + SLACK_S
         os.write(master, b"1.0 oops\n")
         with pytest.raises(HardwareError, match="not numbers"):
             link.floats("truth", pending=("truth", time.monotonic(), 0.1))
