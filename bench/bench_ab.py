@@ -10,6 +10,9 @@ into a fresh directory:
 
 * paper B: its protocols/tactile/table1.toml at one repetition per condition (156 trials), -j 1 and -j 2;
 * paper A: its full protocols/scooping/table1.toml, -j 1 and -j 2;
+* HEAD's physics floor: each paper's workload again in-process (-j 1), PyBullet's ``stepSimulation`` timed: no
+  build can run those steps in less than their own time, so (that time / 2) / REF's -j 2 time bounds the -j 2 ratio
+  from below (2 workers, perfect efficiency, nothing but the steps), whatever else is made faster;
 * HEAD's logging overhead: 60 paper B trials in-process, without writing and then writing their MCAP files;
 * HEAD's `scooplab report` over bench/bench_report.py's synthetic 15,600-trial run (when built): cold and warm.
 
@@ -65,7 +68,32 @@ with tempfile.TemporaryDirectory() as tmp:
     t_mcap = time.perf_counter() - t0
 print(t_off, t_mcap)
 """
-WORKLOADS = {"B": ("tactile/table1.toml", ["--reps", "1"]), "A": ("scooping/table1.toml", [])}
+WORKLOADS = {"B": ("tactile/table1.toml", 1), "A": ("scooping/table1.toml", None)}  # protocol, --reps
+# HEAD's physics floor: one workload in-process (-j 1, default outputs), pybullet.stepSimulation timed (patched
+# before scooplab imports it; the wrapper's own ~0.3 us a call is counted too, < 0.5 % of a step)
+FLOOR_CODE = """
+import sys, tempfile, time
+from pathlib import Path
+import pybullet
+step, spent = pybullet.stepSimulation, [0.0, 0]
+def timed(*args, **kwargs):
+    t0 = time.perf_counter()
+    try:
+        return step(*args, **kwargs)
+    finally:
+        spent[0] += time.perf_counter() - t0
+        spent[1] += 1
+pybullet.stepSimulation = timed
+from scooplab.cli import embedded_protocol
+from scooplab.protocol import load
+from scooplab.runner import pool
+protocol = load(embedded_protocol(sys.argv[1]))
+with tempfile.TemporaryDirectory() as tmp:
+    t0 = time.perf_counter()
+    pool.run(protocol, Path(tmp) / "run", workers=1, reps=int(sys.argv[2]) if sys.argv[2] != "-" else None)
+    wall = time.perf_counter() - t0
+print(wall, spent[0], spent[1])
+"""
 
 
 def build(rev: str, where: Path) -> Path:
@@ -104,7 +132,19 @@ def time_run(exe: Path, protocol: str, extra: list[str], workers: int, out: Path
 def warm(exe: Path, tmp: Path) -> None:
     """Run paper A's smoke protocol once: numba compiles the axis law on first use and caches it in the build's
     environment, as on a user's machine after the first run."""
-    time_run(exe, protocol_of(exe, "scooping/smoke.toml"), ["--reps", "1"], 1, tmp / f"warm-{exe.parent.parent.name}")
+    time_run(exe, protocol_of(exe, "scooping/smoke.toml"), reps_args(1), 1, tmp / f"warm-{exe.parent.parent.name}")
+
+
+def reps_args(reps: int | None) -> list[str]:
+    return [] if reps is None else ["--reps", str(reps)]
+
+
+def physics_floor(exe: Path, paper: str) -> tuple[float, float, int]:
+    """(wall s, seconds inside PyBullet's stepSimulation, steps) of `paper`'s workload in-process."""
+    name, reps = WORKLOADS[paper]
+    out = subprocess.run([str(exe.parent / "python"), "-c", FLOOR_CODE, name, "-" if reps is None else str(reps)],
+                         capture_output=True, text=True, check=True, cwd=exe.parent).stdout.split()
+    return float(out[-3]), float(out[-2]), int(out[-1])
 
 
 def logging_overhead(exe: Path) -> tuple[float, float]:
@@ -154,19 +194,24 @@ def main() -> None:
         for exe in exes.values():
             warm(exe, tmp)
         best: dict[tuple[str, str, int], float] = {}
+        floor: dict[str, tuple[float, float, int]] = {}
         for rnd in range(args.rounds):
             for paper in papers:
                 for workers in (1, 2):
                     order = list(exes) if rnd % 2 == 0 else list(exes)[::-1]
                     for rev in order:
-                        name, extra = WORKLOADS[paper]
+                        name, reps = WORKLOADS[paper]
                         out = tmp / f"run-{rev}-{paper}-{workers}-{rnd}"
-                        t = time_run(exes[rev], protocol_of(exes[rev], name), extra, workers, out)
+                        t = time_run(exes[rev], protocol_of(exes[rev], name), reps_args(reps), workers, out)
                         n = len(list((out / "trials").glob("*.mcap")))
                         print(f"round {rnd}: paper {paper} -j {workers} {rev}: {t:.1f} s ({n} trials){mark}",
                               flush=True)
                         key = (rev, paper, workers)
                         best[key] = min(best.get(key, t), t)
+                f = physics_floor(exes[head], paper)
+                print(f"round {rnd}: paper {paper} physics floor {head}: {f[1]:.1f} s in {f[2]} steps of {f[0]:.1f} s"
+                      f"{mark}", flush=True)
+                floor[paper] = min(floor.get(paper, f), f, key=lambda r: r[1])
         logging = min((logging_overhead(exes[head]) for _ in range(args.rounds)), key=lambda r: r[1] / r[0])
         report = report_times(exes[head], args.report_run) if (args.report_run / "trials").is_dir() else None
     lines = [f"scooplab A/B: HEAD {head} against {args.ref}, the faster of {args.rounds} interleaved rounds, "
@@ -178,6 +223,15 @@ def main() -> None:
             verdict = f"  goal <= {goal:.2f}: {'met' if cur_t / ref_t <= goal else 'NOT met'}" if goal else ""
             lines.append(f"paper {paper} -j {workers}: {args.ref} {ref_t:7.1f} s  HEAD {cur_t:7.1f} s  ratio "
                          f"{cur_t / ref_t:.2f}{verdict}{mark}")
+        wall, steps_s, n_steps = floor[paper]
+        bound = steps_s / 2 / best[(args.ref, paper, 2)]
+        goal = GOALS[(paper, 2)]
+        lines.append(f"paper {paper} physics floor (HEAD, -j 1 in-process): PyBullet's steps {steps_s:.1f} s of "
+                     f"{wall:.1f} s ({100 * steps_s / wall:.0f} %), {n_steps} steps, "
+                     f"{1e6 * steps_s / n_steps:.0f} us a step; the -j 2 ratio cannot go below {bound:.2f} with "
+                     "these steps"
+                     f"{f' (goal {goal:.2f}: out of reach without fewer or cheaper steps)' if bound > goal else ''}"
+                     f"{mark}")
         eff = best[(head, paper, 1)] / (2 * best[(head, paper, 2)])
         lines.append(f"paper {paper} 2-worker efficiency (HEAD): {eff:.2f}  goal >= {EFFICIENCY_GOAL}: "
                      f"{'met' if eff >= EFFICIENCY_GOAL else 'NOT met'}{mark}")
