@@ -107,6 +107,7 @@ class TactileBallPlant(SimPlant):
         self._carriage_sent = False
         self._after_step = None  # (contacts, ball position, ball velocity) read after the last physics step
         self._lift_target = 0.0
+        self._motors_sent: tuple | None = None  # (finger velocity targets, lift target) last sent to PyBullet
         self._read_state()
         return self.observe()
 
@@ -246,12 +247,18 @@ class TactileBallPlant(SimPlant):
         # Plain Python on six numbers: numpy's per-call overhead would cost more than the arithmetic.
         ramp_s, speed = max(P["joint_ramp_s"], 1e-9), P["joint_speed_rad_s"]
         target = [speed * min(1.0, (t - ta) / ramp_s) if ta >= 0 else 0.0 for ta in t_active]
-        p.setJointMotorControlArray(g, self._joint_links, p.VELOCITY_CONTROL, targetVelocities=target,
-                                    forces=self._torque_limits)
+        # A motor keeps its last command, so a command equal to it is not sent again (most ticks: before the close
+        # and once each joint is at speed); what PyBullet steps is the same.
+        sent = self._motors_sent
+        if sent is None or target != sent[0]:
+            p.setJointMotorControlArray(g, self._joint_links, p.VELOCITY_CONTROL, targetVelocities=target,
+                                        forces=self._torque_limits)
+        if sent is None or self._lift_target != sent[1]:
+            p.setJointMotorControl2(g, self._lift_joint, p.POSITION_CONTROL, targetPosition=self._lift_target,
+                                    force=200.0, positionGain=0.2, maxVelocity=P["lift_speed_m_s"])
+        self._motors_sent = (target, self._lift_target)
         while self._carriage_calls and self._carriage_calls[0][0] <= self.t + 1e-12:
             self._carriage_goal = self._carriage_calls.pop(0)[1]
-        p.setJointMotorControl2(g, self._lift_joint, p.POSITION_CONTROL, targetPosition=self._lift_target,
-                                force=200.0, positionGain=0.2, maxVelocity=P["lift_speed_m_s"])
         cap = P["contact_max_vel_m_s"]
         for _ in range(self.physics.substeps):
             self._drive_carriage(P)
