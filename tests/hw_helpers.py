@@ -8,9 +8,9 @@ from scooplab.hw import odrive_enums as E
 
 SLACK_S = 1.0
 """How late a deadline may fire, or a poll see its change, on a loaded 2-core machine and still count as kept.
-CI saw a 50 ms deadline fire after 377 ms beside the Ray tests (a slack of 0.15 s failed). Every bound that uses it
-still tells a kept deadline from what it guards against: a silent board that blocks for a minute, or a reply that
-comes only after the deadline plus this slack."""
+CI saw a 50 ms deadline fire after 377 ms (a slack of 0.15 s failed; the suite runs serially there). Every bound
+that uses it still tells a kept deadline from what it guards against: a silent board that blocks for a minute, or a
+reply that comes only after the deadline plus this slack."""
 
 
 def arm(axis, bandwidth=20.0):

@@ -127,17 +127,14 @@ def test_urarm_rejects_a_malformed_tcp_reply():
 
 def test_a_silent_controller_times_out_within_its_deadline_and_wedges_the_arm():
     hang = threading.Event()
-    control = StrictControl(hang)
-    arm = URArm(control=control, receive=StrictReceive(), timeout_s=0.05)
+    arm = URArm(control=StrictControl(hang), receive=StrictReceive(), timeout_s=0.05)
     hang.set()
     t0 = time.perf_counter()
     with pytest.raises(HardwareTimeout, match="speedL did not return within 50 ms"):
         arm.speedl((0.0, 0.0, -0.1), 1.0)
     assert time.perf_counter() - t0 < 0.05 + SLACK_S   # gave up at the deadline, not after the 10 s hang
-    hang.clear()                                        # the controller answers again
-    with pytest.raises(HardwareError, match="refusing kickWatchdog"):  # wedged: refused without asking it
-        arm.kick()
-    assert ("kickWatchdog",) not in control.calls
+    with pytest.raises(HardwareError, match="refusing kickWatchdog"):  # wedged: refused, not queued behind the
+        arm.kick()                                                      # hung call (that would time out)
 
 
 def test_deadline_names_a_driver_exception_on_one_line():

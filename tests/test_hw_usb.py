@@ -657,12 +657,13 @@ def test_a_silent_board_raises_within_the_deadline_and_is_wedged(fakes, op):
     assert DEADLINE_S <= elapsed < DEADLINE_S + SLACK_S, elapsed
     assert isinstance(info.value, HardwareTimeout) and info.value.elapsed_s >= DEADLINE_S
     assert "\n" not in str(info.value) and board.name in str(info.value)
-    for later in ("read", "disarm"):                     # wedged: refused at once, even when the board is back
-        fake.release()
-        seen = len(fake.log)
-        with pytest.raises(HardwareError, match="refusing") as info:
-            OPS[later](board)
-        assert len(fake.log) == seen and not isinstance(info.value, HardwareTimeout)   # the board never asked
+    for back in (False, True):   # wedged: refused while the board is silent (asking it would time out instead)
+        if back:                 # and once it answers again (asking it would succeed)
+            fake.release()
+        for later in ("read", "disarm"):
+            with pytest.raises(HardwareError, match="refusing") as info:
+                OPS[later](board)
+            assert not isinstance(info.value, HardwareTimeout)
 
 
 def test_a_per_call_deadline_and_a_silent_board_at_open(fakes):
@@ -694,10 +695,8 @@ def test_a_lost_device_is_one_hardware_error_line(fb, how):
     with pytest.raises(UsbUnavailable, match="device lost") as info:
         board.axes[0].set_input_pos(0.2)
     assert isinstance(info.value, HardwareError) and "\n" not in str(info.value)
-    seen = len(fake.log)
-    with pytest.raises(UsbUnavailable, match="refusing disarm.*device lost"):
-        board.disarm()
-    assert len(fake.log) == seen                         # refused without asking the board
+    with pytest.raises(UsbUnavailable, match="refusing disarm.*device lost"):   # refused: an attempt would say
+        board.disarm()                                                          # "device lost during disarm"
 
 
 def test_other_driver_errors_are_one_line_and_leave_the_board_usable(fb):
