@@ -20,20 +20,20 @@ pytest.importorskip("serial")
 SPEC = PhysicsSpec(timestep_s=0.002, control_timestep_s=0.002)
 
 
-_OWNER = f"SCOOPLAB_TEST_OWNER={os.getpid()}".encode()
+OWNER_VAR, OWNER = "SCOOPLAB_TEST_OWNER", str(os.getpid())
 
 
 @pytest.fixture(autouse=True)
 def _owned(monkeypatch):
     """Mark every process this test starts, so that the emulators of a test in another xdist worker are not
     counted as this test's (they are started alike, with the same command line)."""
-    monkeypatch.setenv(*_OWNER.decode().split("="))
+    monkeypatch.setenv(OWNER_VAR, OWNER)
 
 
 def _emulator_pids() -> list[int]:
     """The board emulators started from this test process that are still alive, orphaned ones included (the mark
     is in the environment they were started with)."""
-    out = []
+    mark, out = f"{OWNER_VAR}={OWNER}".encode(), []
     for pid in os.listdir("/proc"):
         if pid.isdigit():
             try:
@@ -41,7 +41,7 @@ def _emulator_pids() -> list[int]:
                 env = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
             except OSError:
                 continue
-            if b"emulate" in cmd and b"scooplab" in cmd and _OWNER in env:
+            if b"emulate" in cmd and b"scooplab" in cmd and mark in env:
                 out.append(int(pid))
     return out
 
